@@ -1,0 +1,37 @@
+# One-command set-up: `make demo` and `make test` each create .venv and install everything.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint bench clean system-deps
+
+system-deps:
+	@# open3d needs libusb-1.0 at import time
+	@if ! ldconfig -p 2>/dev/null | grep -q libusb-1.0.so.0; then \
+		if command -v apt-get >/dev/null 2>&1; then \
+			apt-get update -qq && apt-get install -y -qq libusb-1.0-0; \
+		else echo "install libusb-1.0 with your package manager (open3d needs it)"; fi; \
+	fi
+
+$(STAMP): pyproject.toml | system-deps
+	$(PYTHON) -m venv $(VENV)
+	@# torch first: the pinned version is a local CPU build; an unpinned one pulls a CUDA build
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+demo: system-deps $(STAMP)
+	$(BIN)/simmees demo --out demo_data
+
+test: system-deps $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_scenes.py
+
+clean:
+	rm -rf $(VENV) demo_data .pytest_cache

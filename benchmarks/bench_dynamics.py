@@ -1,0 +1,143 @@
+"""Dynamics-trial speed and fast-path label agreement on real piles.
+
+    /tmp/probe/bin/python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
+
+Piles of 20 and 10 objects (alternating) drawn from the built-in library (all three levels mixed)
+by ``generate_scene``. Candidates come from :mod:`simmees.generation.candidates` on a cloud of
+true-mesh surface samples that can see the sky along their normal (a stand-in for the rendered
+cloud): parallel-jaw (``fetch``) candidates that pass the analytic collision + closing-region
+check, and normal-aligned suction (``suction_15mm``) candidates. Every candidate runs twice, full
+fidelity (``DynamicsConfig(fast=False)``) and the fast path; the script prints trials/s per core
+(process CPU time, world builds and warm-ups included) and the label agreement. Scenes run in
+``--workers`` processes; the first run also builds V-HACD decompositions (cached afterwards).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import trimesh
+
+from simmees.assets.end_effectors import get_end_effector
+from simmees.assets.library import ObjectLibrary
+from simmees.config import CandidateConfig, DynamicsConfig, SceneConfig
+from simmees.generation.candidates import sample_candidates
+from simmees.generation.collision import check_gripper_collision
+from simmees.generation.dynamics import simulate_grasps
+from simmees.generation.geometry import SceneGeometry
+from simmees.generation.scene import Scene, generate_scene
+
+log = logging.getLogger("bench_dynamics")
+
+GRIPPER, CUP = "fetch", "suction_15mm"
+
+
+def sky_cloud(scene: Scene, library: ObjectLibrary, rng: np.random.Generator, per_object: int = 600
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Surface samples of the true meshes whose outward normal ray (world frame) escapes the pile
+    and points no lower than 30° below the horizon: (points (M, 3), normals (M, 3), ids (M,))."""
+    meshes = scene.instance_meshes(library)
+    pts, nrm, ids = [], [], []
+    for i, m in enumerate(meshes):
+        p, face = trimesh.sample.sample_surface(m, per_object, seed=int(rng.integers(1 << 31)))
+        pts.append(p)
+        nrm.append(m.face_normals[face])
+        ids.append(np.full(len(p), scene.instances[i].instance_id))
+    p, n, ids = np.concatenate(pts), np.concatenate(nrm), np.concatenate(ids)
+    pile = trimesh.util.concatenate(meshes)
+    ok = n[:, 2] > -0.5
+    ok[ok] = ~pile.ray.intersects_any(p[ok] + 1e-4 * n[ok], n[ok])
+    return p[ok], n[ok], ids[ok]
+
+
+def run_scene(job: tuple[int, int, int]) -> dict:
+    """One scene: generate, sample candidates, run full + fast trials; timings and verdicts."""
+    scene_id, k, per_scene = job
+    lib = ObjectLibrary.builtin()
+    rng = np.random.default_rng(scene_id)
+    t0 = time.perf_counter()
+    scene = generate_scene(lib, scene_id, 0, SceneConfig(min_objects=k, max_objects=k))
+    t_scene = time.perf_counter() - t0
+    p, n, ids = sky_cloud(scene, lib, rng)
+    ccfg = CandidateConfig(suction_points_per_object=8, grasp_points_per_object=16,
+                           grasp_rotations=4, grasp_standoffs=2)
+    out = {"scene": scene_id, "k": scene.num_instances, "k_drawn": k, "t_scene": t_scene,
+           "levels": sorted({i.level for i in scene.instances}), "runs": []}
+    half = per_scene // 2
+    for name in (GRIPPER, CUP):
+        ee = get_end_effector(name)
+        cand = sample_candidates(p, n, ids, ee, ccfg, rng)
+        if not ee.is_suction:
+            geo = SceneGeometry(scene.instance_meshes(lib))
+            ok = check_gripper_collision(geo, ee, cand.poses, cand.widths, cand.depths,
+                                         target_ids=cand.instance_ids)
+            cand = cand.subset(ok)
+        pick = rng.choice(len(cand), size=min(half, len(cand)), replace=False)
+        cand = cand.subset(np.sort(pick))
+        kw = dict(target_ids=cand.instance_ids)
+        if not ee.is_suction:
+            kw.update(widths=cand.widths, depths=cand.depths)
+        res = {}
+        for fast in (False, True):
+            c0 = time.process_time()
+            res[fast] = simulate_grasps(scene, lib, ee, cand.poses,
+                                        config=DynamicsConfig(fast=fast), **kw)
+            res[f"cpu_{fast}"] = time.process_time() - c0
+        out["runs"].append({
+            "ee": name, "n": len(cand), "cpu_full": res["cpu_False"], "cpu_fast": res["cpu_True"],
+            "full": res[False].success.tolist(), "fast": res[True].success.tolist(),
+            "full_reason": res[False].reason.tolist(), "fast_reason": res[True].reason.tolist(),
+            "frozen": float(res[True].frozen.mean()) if len(cand) else 0.0,
+        })
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=6)
+    ap.add_argument("--per-scene", type=int, default=40, help="candidates per scene (half each)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--first-scene", type=int, default=0)
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene)
+            for s in range(args.scenes)]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        scenes = list(pool.map(run_scene, jobs))
+    stats: dict = {}
+    agree = total = 0
+    for sc in scenes:
+        for r in sc["runs"]:
+            for fast in (False, True):
+                key = (sc["k_drawn"], r["ee"], fast)
+                n0, t_acc = stats.get(key, (0, 0.0))
+                stats[key] = (n0 + r["n"], t_acc + r["cpu_fast" if fast else "cpu_full"])
+            same = np.array(r["full"]) == np.array(r["fast"])
+            agree += int(same.sum())
+            total += len(same)
+            log.info("scene %d (%d objects, levels %s) %s: %d candidates, full success %d, "
+                     "fast success %d, fast froze %.1f objects on average", sc["scene"], sc["k"],
+                     sc["levels"], r["ee"], r["n"], sum(r["full"]), sum(r["fast"]), r["frozen"])
+            for i in np.flatnonzero(~same):
+                log.info("  disagree #%d: full=%s fast=%s", i, r["full_reason"][i],
+                         r["fast_reason"][i])
+    print("trials/s per core (process CPU time, world builds + warm-up included):")
+    for k in sorted({key[0] for key in stats}, reverse=True):
+        for fast in (False, True):
+            n = sum(stats[key][0] for key in stats if key[0] == k and key[2] == fast)
+            t = sum(stats[key][1] for key in stats if key[0] == k and key[2] == fast)
+            per = ", ".join(f"{ee} {stats[(k, ee, fast)][0] / stats[(k, ee, fast)][1]:.2f}/s"
+                            for ee in (GRIPPER, CUP) if (k, ee, fast) in stats)
+            print(f"  {k:2d}-object scenes, {'fast' if fast else 'full'}: {n / t:6.2f} trials/s "
+                  f"({n} trials, {t / n * 1000:.0f} ms each; {per})")
+    print(f"fast-path label agreement: {agree}/{total} = {100.0 * agree / max(total, 1):.1f} % "
+          f"over {len(scenes)} scenes; wall {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,382 @@
+"""The object library: named, categorised, levelled meshes with materials.
+
+An :class:`ObjectAsset` is cheap to hold: its mesh is built (or read) on first access and kept.
+Every mesh is in metres with its origin at its centre of mass (the body frame pybullet uses).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "BUILTIN_SEED",
+    "ObjectAsset",
+    "ObjectLibrary",
+    "ObjectRecipe",
+    "builtin_metadata",
+    "builtin_recipes",
+    "cache_dir",
+    "finalize_mesh",
+    "recipe_metadata",
+]
+
+
+def cache_dir() -> Path:
+    """The simmees cache folder: ``$SIMMEES_CACHE`` or ``~/.cache/simmees`` (created)."""
+    root = Path(os.environ.get("SIMMEES_CACHE") or Path.home() / ".cache" / "simmees")
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def finalize_mesh(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Clean ``mesh`` (merge vertices, drop degenerate faces, outward normals) and move its origin
+    to its centre of mass (of the convex hull when it is not a volume). Units are unchanged."""
+    already = bool(mesh.is_volume)
+    m = trimesh.Trimesh(
+        vertices=np.asarray(mesh.vertices, dtype=np.float64),
+        faces=np.asarray(mesh.faces, dtype=np.int64),
+        process=not already,  # merging close vertices can break a valid (boolean) solid
+    )
+    if not already:
+        m.update_faces(m.nondegenerate_faces())
+        m.remove_unreferenced_vertices()
+    if m.is_watertight:
+        trimesh.repair.fix_normals(m, multibody=True)
+    center = m.center_mass if m.is_volume else m.convex_hull.center_mass
+    m.apply_translation(-np.asarray(center, dtype=np.float64))
+    return m
+
+
+@dataclass(frozen=True)
+class ObjectRecipe:
+    """How to make one library object: identity, material, and a picklable mesh factory.
+
+    ``factory()`` returns the finished mesh (metres, origin at the centre of mass); ``source``
+    identifies the recipe exactly (family and parameters) and keys the metadata cache.
+    """
+
+    name: str
+    category: str
+    material: str
+    nominal_level: int | None
+    source: str
+    factory: Callable[[], trimesh.Trimesh] = field(repr=False, compare=False)
+
+
+@dataclass(eq=False)
+class ObjectAsset:
+    """One library object.
+
+    Attributes:
+        object_id: index in its library (``lib[object_id] is self``).
+        name: unique name, e.g. ``"box_0003"`` or ``"pybullet/duck"``.
+        category: category name; its semantic id is ``library.category_id(category)``.
+        level: difficulty level 1/2/3, decided by the mesh-complexity measure.
+        density: material density in kg/m^3 (mass = density x volume).
+        material: material name (see ``simmees.assets.materials``).
+        nominal_level: the level a procedural family intends (None for imported meshes).
+        complexity: the mesh-complexity measure that decided ``level``.
+        friction_scale: multiplies a scene's sampled Coulomb mu (< 1 for slippery materials).
+        source: where the mesh comes from (``"procedural:<family>"``, ``"pybullet_data:<path>"``,
+            ``"file:<path>"``); part of the library fingerprint.
+    """
+
+    object_id: int
+    name: str
+    category: str
+    level: int
+    density: float
+    material: str = "plastic"
+    nominal_level: int | None = None
+    complexity: float = float("nan")
+    friction_scale: float = 1.0
+    source: str = ""
+    mesh_factory: Callable[[], trimesh.Trimesh] | None = field(default=None, repr=False)
+    _mesh: trimesh.Trimesh | None = field(default=None, repr=False)
+    _volume: float | None = field(default=None, repr=False)
+
+    @property
+    def volume(self) -> float:
+        """Volume in m^3 used for the mass: the mesh's own if it is a closed volume, else its convex
+        hull's (known from the library metadata without building the mesh)."""
+        if self._volume is None:
+            m = self.mesh
+            self._volume = float(m.volume) if m.is_volume else float(m.convex_hull.volume)
+        return self._volume
+
+    @property
+    def mass(self) -> float:
+        """Mass in kg at scale 1: ``density * volume``."""
+        return self.density * self.volume
+
+    @property
+    def mesh(self) -> trimesh.Trimesh:
+        """The object's triangle mesh (metres, origin at the centre of mass)."""
+        if self._mesh is None:
+            if self.mesh_factory is None:
+                raise ValueError(f"object {self.name!r} has neither a mesh nor a mesh factory")
+            self._mesh = self.mesh_factory()
+        return self._mesh
+
+    @property
+    def mesh_hash(self) -> str:
+        """sha256 (hex) of the mesh's vertices and faces: the key of its decomposition cache."""
+        m = self.mesh
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(m.vertices, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(m.faces, dtype=np.int64).tobytes())
+        return h.hexdigest()
+
+    def __getstate__(self) -> dict:
+        # Pickled for worker processes without the (possibly large) cached mesh.
+        state = dict(self.__dict__)
+        if state["mesh_factory"] is not None:
+            state["_mesh"] = None
+        return state
+
+
+class ObjectLibrary(Sequence[ObjectAsset]):
+    """An ordered, indexable collection of :class:`ObjectAsset`.
+
+    ``len(lib)``, ``lib[i]`` (``lib[i].object_id == i``), iteration, and ``lib.by_name(name)``.
+    Semantic (category) ids are 1..C in sorted category order; 0 is the ground/background.
+    """
+
+    def __init__(self, assets: Sequence[ObjectAsset], name: str = "custom") -> None:
+        self.name = name
+        self._assets = list(assets)
+        for i, asset in enumerate(self._assets):
+            if asset.object_id != i:
+                raise ValueError(f"asset {asset.name!r} has object_id {asset.object_id}, not {i}")
+        names = [a.name for a in self._assets]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})[:5]
+            raise ValueError(f"duplicate object names in library: {dup}")
+        self._by_name = {a.name: a for a in self._assets}
+        self.categories: list[str] = sorted({a.category for a in self._assets})
+        self._category_ids = {c: i + 1 for i, c in enumerate(self.categories)}
+        #: per-file problems met while importing (``from_folder``): "path: reason"
+        self.import_errors: list[str] = []
+
+    def __len__(self) -> int:
+        return len(self._assets)
+
+    def __getitem__(self, index):  # type: ignore[override]
+        if isinstance(index, slice):
+            return self._assets[index]
+        return self._assets[int(index)]
+
+    def __iter__(self) -> Iterator[ObjectAsset]:
+        return iter(self._assets)
+
+    def __repr__(self) -> str:
+        levels = np.bincount([a.level for a in self._assets], minlength=4)[1:]
+        return (
+            f"ObjectLibrary({self.name!r}, {len(self)} objects, {len(self.categories)} categories, "
+            f"levels 1/2/3 = {levels[0]}/{levels[1]}/{levels[2]})"
+        )
+
+    def by_name(self, name: str) -> ObjectAsset:
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"no object named {name!r} in library {self.name!r}") from None
+
+    def category_id(self, category: str) -> int:
+        """Semantic id (1..C) of a category name."""
+        return self._category_ids[category]
+
+    @property
+    def fingerprint(self) -> str:
+        """sha256 (hex, 16 chars) over every asset's identity and material: fixes a dataset."""
+        h = hashlib.sha256()
+        for a in self._assets:
+            h.update(
+                f"{a.object_id}|{a.name}|{a.category}|{a.level}|{a.density:.6g}|"
+                f"{a.friction_scale:.6g}|{a.source}\n".encode()
+            )
+        return h.hexdigest()[:16]
+
+    @classmethod
+    def builtin(cls) -> ObjectLibrary:
+        """The built-in library (>= 1,550 objects, 3 levels; see docs/objects.md), memoised per
+        process.  Per-object metadata (level, complexity, volume) is cached as JSON under
+        ``cache_dir()/library``; a cold build makes every mesh once, in parallel."""
+        return _builtin_library()
+
+    @classmethod
+    def from_folder(cls, path: str | os.PathLike, density: float = 1000.0,
+                    category_from: str = "folder", scale: float = 1.0,
+                    material: str | None = None) -> ObjectLibrary:
+        """A library from the OBJ/STL/PLY/GLB files under ``path``; see
+        :func:`simmees.assets.importer.library_from_folder` (bad files go to ``import_errors``)."""
+        from simmees.assets.importer import library_from_folder
+
+        return library_from_folder(path, density=density, category_from=category_from,
+                                   scale=scale, material=material)
+
+    @classmethod
+    def from_meshes(
+        cls,
+        meshes: Sequence[trimesh.Trimesh],
+        names: Sequence[str] | None = None,
+        categories: Sequence[str] | None = None,
+        levels: Sequence[int] | None = None,
+        density: float = 1000.0,
+        name: str = "custom",
+    ) -> ObjectLibrary:
+        """A library from in-memory meshes (metres); each is re-centred on its centre of mass."""
+        assets = []
+        for i, mesh in enumerate(meshes):
+            m = mesh.copy()
+            center = m.center_mass if m.is_volume else m.bounds.mean(axis=0)
+            m.apply_translation(-center)
+            assets.append(
+                ObjectAsset(
+                    object_id=i,
+                    name=names[i] if names else f"object_{i:04d}",
+                    category=categories[i] if categories else "custom",
+                    level=int(levels[i]) if levels else 1,
+                    density=float(density),
+                    source=f"memory:{i}",
+                    _mesh=m,
+                )
+            )
+        return cls(assets, name=name)
+
+
+# --------------------------------------------------------------------------- built-in library
+#: the fixed seed of the built-in library's recipes (never change: it fixes every dataset)
+BUILTIN_SEED = 20_240_601
+_BUILTIN: dict[str, ObjectLibrary] = {}
+
+
+def builtin_recipes() -> list[ObjectRecipe]:
+    """Every built-in recipe, in library order: primitives, everyday, pybullet_data, adversarial.
+    Cheap (no mesh is built); deterministic for a given pybullet_data."""
+    from simmees.assets import adversarial, everyday, primitives, pybullet_meshes
+
+    seeds = np.random.SeedSequence(BUILTIN_SEED).spawn(4)
+    rngs = [np.random.default_rng(s) for s in seeds]
+    return (
+        primitives.recipes(rngs[0])
+        + everyday.recipes(rngs[1])
+        + pybullet_meshes.recipes(rngs[2])
+        + adversarial.recipes(rngs[3])
+    )
+
+
+def recipe_metadata(recipe: ObjectRecipe) -> dict:
+    """Build ``recipe``'s mesh once and measure it: complexity terms, volume (m^3), extents (m),
+    watertightness; ``{"error": ...}`` when the mesh cannot be built."""
+    from simmees.assets.complexity import mesh_complexity
+
+    try:
+        mesh = recipe.factory()
+        if len(mesh.faces) == 0:
+            raise ValueError("empty mesh")
+        cx = mesh_complexity(mesh)
+        volume = float(mesh.volume) if mesh.is_volume else float(mesh.convex_hull.volume)
+    except Exception as exc:  # noqa: BLE001 - a source mesh that fails is skipped, and logged
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    return {
+        "complexity": cx.as_dict(),
+        "volume": volume,
+        "extents": [float(e) for e in mesh.extents],
+        "watertight": bool(mesh.is_watertight),
+    }
+
+
+def _metadata_key(recipes: Sequence[ObjectRecipe]) -> str:
+    import pybullet_data
+
+    import simmees
+    from simmees.assets.complexity import MEASURE_VERSION
+
+    h = hashlib.sha256(
+        f"{simmees.__version__}|{MEASURE_VERSION}|{trimesh.__version__}|"
+        f"{pybullet_data.getDataPath()}\n".encode()
+    )
+    for r in recipes:
+        h.update(f"{r.name}|{r.category}|{r.material}|{r.source}\n".encode())
+    return h.hexdigest()[:16]
+
+
+def builtin_metadata(recipes: Sequence[ObjectRecipe], workers: int | None = None) -> dict:
+    """``{name: recipe_metadata(...)}`` for ``recipes``, read from or written to the JSON cache
+    ``cache_dir()/library/builtin-<key>.json`` (key: recipes + package versions).  A cold build
+    uses ``workers`` processes (default: CPU count, at most 8; ``$SIMMEES_WORKERS`` overrides)."""
+    path = cache_dir() / "library" / f"builtin-{_metadata_key(recipes)}.json"
+    if path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            log.warning("unreadable library cache %s (%s); rebuilding", path, exc)
+    t0 = time.perf_counter()
+    if workers is None:
+        workers = int(os.environ.get("SIMMEES_WORKERS", 0)) or min(8, os.cpu_count() or 1)
+    if workers > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            metas = list(ex.map(recipe_metadata, recipes, chunksize=16))
+    else:
+        metas = [recipe_metadata(r) for r in recipes]
+    meta = {r.name: m for r, m in zip(recipes, metas, strict=True)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(meta, sort_keys=True))
+    os.replace(tmp, path)
+    log.info("built library metadata for %d objects in %.1f s -> %s", len(meta),
+             time.perf_counter() - t0, path)
+    return meta
+
+
+def _builtin_library() -> ObjectLibrary:
+    if "builtin" in _BUILTIN:
+        return _BUILTIN["builtin"]
+    from simmees.assets.complexity import level_from_score
+    from simmees.assets.materials import get_material
+
+    recipes = builtin_recipes()
+    meta = builtin_metadata(recipes)
+    assets: list[ObjectAsset] = []
+    for r in recipes:
+        m = meta.get(r.name, {"error": "missing from metadata"})
+        if "error" in m:
+            log.info("built-in object %s skipped: %s", r.name, m["error"])
+            continue
+        mat = get_material(r.material)
+        score = float(m["complexity"]["score"])
+        assets.append(
+            ObjectAsset(
+                object_id=len(assets),
+                name=r.name,
+                category=r.category,
+                level=level_from_score(score),
+                density=mat.density,
+                material=mat.name,
+                nominal_level=r.nominal_level,
+                complexity=score,
+                friction_scale=mat.friction_scale,
+                source=r.source,
+                mesh_factory=r.factory,
+                _volume=float(m["volume"]),
+            )
+        )
+    lib = ObjectLibrary(assets, name="builtin")
+    _BUILTIN["builtin"] = lib
+    return lib

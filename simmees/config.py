@@ -1,0 +1,422 @@
+"""Dataclass configs for every pipeline stage, with the paper's values as defaults.
+
+Two named presets: ``paper`` (the Sim-MEES paper's settings) and ``demo`` (a few small scenes
+that run in minutes on a laptop). Configs round-trip through TOML or YAML files::
+
+    cfg = get_preset("demo")
+    save_config(cfg, "my.toml")
+    cfg2 = load_config("my.toml")   # == cfg
+
+All lengths are metres, masses kilograms, times seconds, angles radians (design.md §2).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import math
+import sys
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "SceneConfig",
+    "CameraConfig",
+    "ViewpointConfig",
+    "LightConfig",
+    "FrameConfig",
+    "CandidateConfig",
+    "CollisionConfig",
+    "SealConfig",
+    "DynamicsConfig",
+    "Config",
+    "PRESETS",
+    "ConfigError",
+    "get_preset",
+    "load_config",
+    "save_config",
+    "config_from_dict",
+    "config_to_dict",
+    "config_hash",
+]
+
+
+class ConfigError(ValueError):
+    """A config file or dict that cannot be turned into a :class:`Config`."""
+
+
+@dataclass
+class SceneConfig:
+    """Cluttered-scene drop and settle (paper §III-A)."""
+
+    min_objects: int = 1
+    max_objects: int = 20
+    scale_range: tuple[float, float] = (1.0, 1.5)
+    friction_range: tuple[float, float] = (0.0, 1.0)
+    drop_xy_range: tuple[float, float] = (-0.1, 0.1)
+    drop_z_range: tuple[float, float] = (0.5, 0.8)
+    #: simulated time between two drops (the paper's 0.5 s "rendering time step")
+    drop_interval: float = 0.5
+    time_step: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    #: an object is at rest when |v| and |w| stay below these for ``rest_duration`` seconds
+    rest_linear_velocity: float = 0.01
+    rest_angular_velocity: float = 0.1
+    rest_duration: float = 0.25
+    #: give up settling after this much simulated time (objects still moving are removed)
+    settle_timeout: float = 10.0
+    #: objects whose centre leaves |x|, |y| <= this are removed (the authors' 40 cm)
+    workspace_half_extent: float = 0.4
+    #: rolling and spinning resistance (metres: torque = this x normal force), so round objects
+    #: stop rolling as on a real floor instead of leaving the workspace
+    rolling_friction: float = 0.002
+    #: Bullet multiplies the two frictions of a contact: mu = 1 on the ground keeps object-ground
+    #: contacts at the object's own sampled mu
+    ground_friction: float = 1.0
+
+
+@dataclass
+class CameraConfig:
+    """Intrinsics: jittered around a PrimeSense Carmine 1.09 (640x480, 57.5 x 45 deg FOV)."""
+
+    width: int = 640
+    height: int = 480
+    fov_x_deg: float = 57.5
+    fov_y_deg: float = 45.0
+    #: relative std-dev of the focal lengths, absolute std-dev of the principal point (pixels)
+    focal_jitter: float = 0.01
+    principal_jitter_px: float = 2.0
+    near: float = 0.05
+    far: float = 20.0
+
+
+@dataclass
+class ViewpointConfig:
+    """Camera positions uniform in spherical coordinates, looking at the scene centre."""
+
+    rho_range: tuple[float, float] = (0.5, 10.0)
+    phi_range: tuple[float, float] = (0.0, math.pi / 2)
+    theta_range: tuple[float, float] = (0.0, math.pi)
+
+
+@dataclass
+class LightConfig:
+    """A randomised sphere light (paper §III-B)."""
+
+    position_xy_range: tuple[float, float] = (-4.5, 4.5)
+    position_z_range: tuple[float, float] = (3.0, 8.0)
+    radius_range: tuple[float, float] = (0.5, 2.0)
+    intensity_range: tuple[float, float] = (3000.0, 20000.0)
+    #: common warehouse light colours (name -> colour temperature in kelvin)
+    colors: dict[str, float] = field(
+        default_factory=lambda: {
+            "high_pressure_sodium": 2100.0,
+            "warm_white_led": 3000.0,
+            "metal_halide": 4200.0,
+            "neutral_white_led": 4000.0,
+            "cool_white_fluorescent": 4100.0,
+            "daylight_led": 5000.0,
+            "cool_daylight_led": 6500.0,
+        }
+    )
+
+
+@dataclass
+class FrameConfig:
+    """Frames rendered per scene and the fused overview cloud used for candidate sampling."""
+
+    frames_per_scene: int = 800
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    viewpoint: ViewpointConfig = field(default_factory=ViewpointConfig)
+    light: LightConfig = field(default_factory=LightConfig)
+    #: "auto" (EGL when it loads, else TinyRenderer), "egl" or "tiny"
+    renderer: str = "auto"
+    #: fixed overview cameras fused into the per-scene object cloud (the authors fuse 5 views)
+    fused_views: int = 5
+    fused_view_distance: float = 0.8
+    fused_voxel_size: float = 0.002
+
+
+@dataclass
+class CandidateConfig:
+    """Farthest-point sampling + Darboux frames (paper §III-C.1, authors' code)."""
+
+    suction_points_per_object: int = 100
+    grasp_points_per_object: int = 300
+    #: neighbourhood radius for the Darboux frame (sum of n n^T)
+    darboux_radius: float = 0.015
+    #: in-plane rotations about the approach axis, uniform in [0, 2 pi)
+    grasp_rotations: int = 12
+    #: standoffs uniform in [0, finger depth]
+    grasp_standoffs: int = 4
+
+
+@dataclass
+class CollisionConfig:
+    """Parallel-jaw analytic checks."""
+
+    #: the target must put at least this many surface samples inside the closing volume
+    min_points_between_fingers: int = 10
+    #: collision tolerance (metres): contacts shallower than this are not collisions
+    tolerance: float = 0.0005
+
+
+@dataclass
+class SealConfig:
+    """Spider-web suction seal model (paper §III-D.2) and the Dex-Net 3.0 baseline."""
+
+    rings: int = 15
+    vertices_per_ring: int = 64
+    #: springs may change length by at most this fraction
+    max_spring_strain: float = 0.10
+    dexnet_vertices: int = 8
+    #: Dex-Net cone apex height above the lip, as a fraction of the cup radius
+    dexnet_apex_height_ratio: float = 1.0
+    #: rays start this far above the contact plane
+    ray_start_offset: float = 0.05
+    #: approach path checked for collisions this far back along the normal
+    approach_clearance: float = 0.10
+
+
+@dataclass
+class DynamicsConfig:
+    """Dynamics trials in the whole cluttered scene (paper §III-C.2, §III-D.2)."""
+
+    time_step: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    pregrasp_distance: float = 0.10
+    lift_height: float = 0.20
+    shake: bool = True
+    #: suction success: the object rose at least this much and is still attached
+    min_lift: float = 0.10
+    #: "clutter" (whole pile dynamic, the paper's method) or "single" (ablation)
+    mode: str = "clutter"
+    #: force limit (N; N m on the angular rows) of the floating-wrist constraint (a UR10's 10 kg)
+    arm_force: float = 100.0
+    #: wrist speed on the approach (m/s)
+    approach_speed: float = 0.25
+    #: suction: the cup may travel this far (m) past the candidate contact point seeking contact
+    approach_overshoot: float = 0.015
+    #: minimum-jerk lift duration (s)
+    lift_duration: float = 0.8
+    #: parallel-jaw shake: duration (s), frequency (Hz), translation (m), rotation (rad)
+    shake_duration: float = 1.0
+    shake_frequency: float = 2.0
+    shake_translation: float = 0.02
+    shake_rotation: float = 0.25
+    #: suction: sideways move after the lift (m, along world x) and its duration (s)
+    move_distance: float = 0.10
+    move_duration: float = 0.6
+    #: rest at the end of a script before judging (s)
+    hold_duration: float = 0.1
+    #: simulated settle (s) of the rebuilt pile, gripper parked, before the trial start state is
+    #: saved (every trial of a call starts from that state)
+    warmup_duration: float = 0.25
+    #: fast path: freeze objects that cannot take part and stop early (False: full fidelity)
+    fast: bool = True
+    #: fast path: objects within this distance (m) of the gripper's swept boxes stay dynamic
+    freeze_margin: float = 0.02
+    #: fast path: contacts of the target's contacts up to this depth stay dynamic
+    contact_depth: int = 2
+    #: fast path: an object that moved more than this (m) during the warm-up is never frozen
+    unsettled_distance: float = 0.002
+
+
+@dataclass
+class Config:
+    """Everything one generation run needs; the hash of this fixes a dataset."""
+
+    seed: int = 0
+    num_scenes: int = 500
+    end_effectors: list[str] = field(
+        default_factory=lambda: ["fetch", "robotiq_2f140", "suction_15mm", "suction_25mm"]
+    )
+    #: "builtin" or a folder of meshes (see ObjectLibrary.from_folder)
+    library: str = "builtin"
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    frames: FrameConfig = field(default_factory=FrameConfig)
+    candidates: CandidateConfig = field(default_factory=CandidateConfig)
+    collision: CollisionConfig = field(default_factory=CollisionConfig)
+    seal: SealConfig = field(default_factory=SealConfig)
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    ablations: bool = False
+
+
+def _paper() -> Config:
+    return Config()
+
+
+def _demo() -> Config:
+    cfg = Config(num_scenes=3)
+    cfg.scene.max_objects = 8
+    cfg.frames.frames_per_scene = 4
+    # The paper's rho goes to 10 m, where a 640x480 frame sees the pile as a few pixels; the
+    # demo keeps the camera within 1.5 m so its few frames show usable point clouds.
+    cfg.frames.viewpoint.rho_range = (0.5, 1.5)
+    cfg.candidates.suction_points_per_object = 20
+    cfg.candidates.grasp_points_per_object = 20
+    cfg.candidates.grasp_rotations = 4
+    cfg.candidates.grasp_standoffs = 2
+    return cfg
+
+
+PRESETS: dict[str, typing.Callable[[], Config]] = {"paper": _paper, "demo": _demo}
+
+
+def get_preset(name: str) -> Config:
+    """A fresh copy of a named preset (``paper`` or ``demo``)."""
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise ConfigError(
+            f"unknown preset {name!r}; valid presets: {', '.join(sorted(PRESETS))}"
+        ) from None
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain nested dict (tuples become lists), suitable for TOML/YAML/JSON."""
+
+    def convert(value: Any) -> Any:
+        if dataclasses.is_dataclass(value):
+            return {f.name: convert(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, (list, tuple)):
+            return [convert(v) for v in value]
+        if isinstance(value, dict):
+            return {str(k): convert(v) for k, v in value.items()}
+        return value
+
+    return convert(cfg)
+
+
+def _coerce(value: Any, annotation: Any, where: str) -> Any:
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if dataclasses.is_dataclass(annotation):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a table of settings, got {value!r}")
+        return _from_dict(annotation, value, where)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {value!r}")
+        return tuple(_coerce(v, a, where) for v, a in zip(value, args, strict=True))
+    if origin is list:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [_coerce(v, args[0], where) for v in value]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a table, got {value!r}")
+        return {str(k): _coerce(v, args[1], where) for k, v in value.items()}
+    if origin in (typing.Union, types.UnionType):
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is int or annotation is bool or annotation is str:
+        if annotation is int and isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if not isinstance(value, annotation) or (annotation is int and isinstance(value, bool)):
+            raise ConfigError(f"{where}: expected {annotation.__name__}, got {value!r}")
+        return value
+    return value
+
+
+def _from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(
+            f"{where or 'config'}: unknown setting(s) {', '.join(unknown)}; "
+            f"valid settings: {', '.join(names)}"
+        )
+    obj = cls()
+    for name, value in data.items():
+        setattr(obj, name, _coerce(value, hints[name], f"{where}.{name}" if where else name))
+    return obj
+
+
+def config_from_dict(data: dict[str, Any], base: Config | None = None) -> Config:
+    """Build a :class:`Config` from a (partial) nested dict, over ``base`` (default: paper).
+
+    Keys missing from ``data`` keep the base's values; unknown keys raise :class:`ConfigError`.
+    """
+    merged = config_to_dict(base if base is not None else Config())
+
+    def merge(dst: dict[str, Any], src: dict[str, Any]) -> None:
+        for key, value in src.items():
+            if isinstance(value, dict) and isinstance(dst.get(key), dict) and key != "colors":
+                merge(dst[key], value)
+            else:
+                dst[key] = copy.deepcopy(value)
+
+    if not isinstance(data, dict):
+        raise ConfigError(f"a config must be a table of settings, got {type(data).__name__}")
+    merge(merged, data)
+    return _from_dict(Config, merged, "")
+
+
+def load_config(path: str | Path, base: Config | None = None) -> Config:
+    """Read a ``.toml``, ``.yaml``/``.yml`` or ``.json`` config file.
+
+    A file may hold only the settings it changes; a top-level ``preset = "demo"`` picks the base.
+    """
+    path = Path(path)
+    if path.suffix not in (".toml", ".yaml", ".yml", ".json"):
+        raise ConfigError(f"{path}: unknown config format; use .toml, .yaml, .yml or .json")
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from exc
+    try:
+        if path.suffix == ".toml":
+            data = tomllib.loads(text)
+        elif path.suffix in (".yaml", ".yml"):
+            import yaml
+
+            data = yaml.safe_load(text) or {}
+        else:
+            data = json.loads(text)
+    except Exception as exc:  # parser errors differ per format
+        raise ConfigError(f"{path} is not valid {path.suffix[1:].upper()}: {exc}") from exc
+    if isinstance(data, dict) and "preset" in data:
+        base = get_preset(str(data.pop("preset")))
+    try:
+        return config_from_dict(data, base)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def save_config(cfg: Config, path: str | Path) -> None:
+    """Write ``cfg`` as TOML or YAML (by suffix); :func:`load_config` reads it back equal."""
+    path = Path(path)
+    data = config_to_dict(cfg)
+    if path.suffix == ".toml":
+        import tomli_w
+
+        path.write_text(tomli_w.dumps(data))
+    elif path.suffix in (".yaml", ".yml"):
+        import yaml
+
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+    elif path.suffix == ".json":
+        path.write_text(json.dumps(data, indent=2))
+    else:
+        raise ConfigError(f"{path}: unknown config format; use .toml, .yaml, .yml or .json")
+
+
+def config_hash(cfg: Config) -> str:
+    """Stable sha256 (hex, 16 chars) of the config's canonical JSON."""
+    blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]

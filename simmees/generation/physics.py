@@ -1,0 +1,114 @@
+"""pybullet client set-up shared by settling, rendering and dynamics trials.
+
+One client per process (design.md §4); every client is configured the same way so that the same
+sequence of calls gives bit-identical results: fixed time step, fixed solver iterations,
+``deterministicOverlappingPairs=1``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import pkgutil
+import sys
+
+import numpy as np
+import pybullet as pb
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "GRAVITY",
+    "connect",
+    "disconnect",
+    "configure",
+    "add_ground",
+    "pose_to_matrix",
+    "matrix_to_pose",
+    "silence_stdout",
+]
+
+GRAVITY = 9.81
+
+
+@contextlib.contextmanager
+def silence_stdout():
+    """Redirect the C-level stdout (pybullet prints from C++) to /dev/null."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # pytest capture, notebooks
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def connect(egl: bool = False) -> tuple[int, bool]:
+    """A new headless pybullet client; returns ``(client, egl_loaded)``.
+
+    With ``egl=True`` the EGL renderer plugin is loaded right after ``connect()``, before any body
+    exists (the only order in which it works on Mesa's software driver, design.md §4).
+    """
+    with silence_stdout():
+        client = pb.connect(pb.DIRECT)
+        egl_loaded = False
+        if egl:
+            loader = pkgutil.get_loader("eglRenderer")
+            if loader is not None:
+                plugin = pb.loadPlugin(loader.get_filename(), "_eglRendererPlugin",
+                                       physicsClientId=client)
+                egl_loaded = plugin >= 0
+    if egl and not egl_loaded:
+        log.info("pybullet EGL plugin did not load; falling back to TinyRenderer")
+    return client, egl_loaded
+
+
+def disconnect(client: int) -> None:
+    with contextlib.suppress(pb.error):
+        pb.disconnect(physicsClientId=client)
+
+
+def configure(client: int, time_step: float, solver_iterations: int) -> None:
+    """Gravity, fixed step and deterministic broad phase."""
+    pb.resetSimulation(physicsClientId=client)
+    pb.setGravity(0, 0, -GRAVITY, physicsClientId=client)
+    pb.setPhysicsEngineParameter(
+        fixedTimeStep=time_step,
+        numSolverIterations=solver_iterations,
+        deterministicOverlappingPairs=1,
+        numSubSteps=0,
+        physicsClientId=client,
+    )
+
+
+def add_ground(client: int, friction: float) -> int:
+    """A static plane z = 0 (body id returned; it is instance 0 everywhere)."""
+    shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
+    body = pb.createMultiBody(0, shape, -1, [0, 0, 0], physicsClientId=client)
+    pb.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
+    return body
+
+
+def pose_to_matrix(position, quaternion) -> np.ndarray:
+    """pybullet (xyz, xyzw) -> 4x4 float64 homogeneous transform."""
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    T[:3, 3] = position
+    return T
+
+
+def matrix_to_pose(T: np.ndarray) -> tuple[list[float], list[float]]:
+    """4x4 transform -> pybullet (xyz, xyzw)."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(np.asarray(T)[:3, :3]).as_quat()  # xyzw
+    return [float(v) for v in np.asarray(T)[:3, 3]], [float(v) for v in q]

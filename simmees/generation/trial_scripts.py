@@ -1,0 +1,327 @@
+"""Trial machinery and scripts: one world + gripper reset before every trial, and the
+parallel-jaw and suction scripts (paper §III-C.2, §III-D.2; see docs/dynamics.md).
+
+A script takes a :class:`TrialContext`, the gripper body pose ``T`` (4, 4, world frame; for
+parallel jaws the fingertips at x = 0, for suction the lip centre) and the target instance id,
+and returns a dict of :class:`~simmees.generation.dynamics.TrialResult` fields for that trial.
+Settings (SI units) come from :class:`~simmees.config.DynamicsConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as pb
+
+from simmees.assets.library import ObjectLibrary
+from simmees.config import DynamicsConfig
+from simmees.generation.freezing import FreezePlanner
+from simmees.generation.gripper_body import GripperBody
+from simmees.generation.physics import matrix_to_pose, pose_to_matrix
+from simmees.generation.scene import Scene
+from simmees.generation.world import World
+
+__all__ = ["TrialContext", "run_parallel_jaw", "run_suction", "REST_SPEED"]
+
+#: an object faster than this (m/s) at the end of the warm-up is not at rest (never frozen)
+REST_SPEED = 0.01
+
+
+def _steps(seconds: float, dt: float) -> int:
+    return max(1, int(round(seconds / dt)))
+
+
+def _min_jerk(n: int) -> np.ndarray:
+    """(n,) minimum-jerk progress s(k/n), k = 1..n, from 0 to 1."""
+    t = np.arange(1, n + 1) / n
+    return 10 * t**3 - 15 * t**4 + 6 * t**5
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) between the vectors a, b (3,)."""
+    c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+class TrialContext:
+    """One world + gripper, reset to the trial start state before every trial.
+
+    The start state: the rebuilt pile after ``cfg.warmup_duration`` seconds of simulation with
+    the gripper parked (so a pile that creeps after the rebuild has settled before any trial),
+    saved with ``saveState``. Objects that moved more than ``cfg.unsettled_distance`` during the
+    warm-up, or are faster than :data:`REST_SPEED` at its end, are ``unsettled`` and never frozen.
+    """
+
+    def __init__(self, world: World, gripper: GripperBody, scene: Scene, library: ObjectLibrary,
+                 cfg: DynamicsConfig) -> None:
+        self.world, self.gripper, self.cfg = world, gripper, cfg
+        self.c = world.client
+        self.dt = cfg.time_step
+        self.dynamics: dict[int, tuple[float, tuple[float, ...]]] = {}
+        self.mesh_from_body: dict[int, np.ndarray] = {}
+        self.meshes = {}
+        for instance_id, b in world.bodies.items():
+            info = pb.getDynamicsInfo(b, -1, physicsClientId=self.c)
+            self.dynamics[b] = (info[0], info[2])
+            inst = scene.instance(instance_id)
+            self.mesh_from_body[b] = np.linalg.inv(self.body_pose(b)) @ inst.pose
+            self.meshes[b] = (library[inst.object_id].mesh, inst.scale)
+        # No sleeping: a target left alone among frozen (static) neighbours would fall asleep and
+        # a sleeping pair is never collided, so the cup or fingers would pass through it.
+        for b in (*world.bodies.values(), gripper.body):
+            pb.changeDynamics(b, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                              physicsClientId=self.c)
+        gripper.park()
+        self.unsettled = self._warm_up(cfg.warmup_duration)
+        self.planner = FreezePlanner(world, gripper, cfg.freeze_margin, cfg.contact_depth,
+                                     self.unsettled) if cfg.fast else None
+        self.state = pb.saveState(physicsClientId=self.c)
+        self.frozen: list[int] = []
+        self.n_steps = 0
+        self.constraints: list[int] = []
+        self.filtered: list[int] = []
+
+    def _warm_up(self, seconds: float) -> set[int]:
+        """Simulate ``seconds`` with every object dynamic; the body ids not at rest after it."""
+        bodies = list(self.world.bodies.values())
+        p0 = {b: self.body_pose(b)[:3, 3] for b in bodies}
+        n = int(round(seconds / self.dt)) if seconds > 0 else 0
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=self.c)
+        out = set()
+        for b in bodies:
+            moved = float(np.linalg.norm(self.body_pose(b)[:3, 3] - p0[b]))
+            speed = float(np.linalg.norm(pb.getBaseVelocity(b, physicsClientId=self.c)[0]))
+            if moved > self.cfg.unsettled_distance or speed > REST_SPEED:
+                out.add(b)
+        return out
+
+    def begin(self, target: int, boxes: list[np.ndarray] | None) -> float:
+        """Reset to the trial start state and freeze what may be frozen (fast path, when ``boxes``
+        are given); returns the target body's z (m)."""
+        # restoreState does not bring back the contact cache: a trial would warm-start from the
+        # manifolds the previous one left. Scatter every body far apart for one step (which
+        # empties every manifold), then restore: each trial starts from the same cold cache.
+        for k, b in enumerate((*self.world.bodies.values(), self.gripper.body)):
+            pb.resetBasePositionAndOrientation(b, [100.0 + 10 * k, 0, 50.0 + 10 * k],
+                                               [0, 0, 0, 1], physicsClientId=self.c)
+        pb.stepSimulation(physicsClientId=self.c)
+        pb.restoreState(self.state, physicsClientId=self.c)
+        self.n_steps = 0
+        if self.planner is not None and boxes is not None:
+            self.frozen = self.planner.frozen_set(target, boxes)
+            for b in self.frozen:
+                pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+        return self.body_pose(target)[2, 3]
+
+    def end(self) -> None:
+        """Undo the trial's constraints, collision filters and frozen masses."""
+        for cid in self.constraints:
+            pb.removeConstraint(cid, physicsClientId=self.c)
+        for b in self.filtered:
+            pb.setCollisionFilterPair(self.gripper.body, b, -1, -1, 1, physicsClientId=self.c)
+        for b in self.frozen:
+            mass, inertia = self.dynamics[b]
+            pb.changeDynamics(b, -1, mass=mass, localInertiaDiagonal=inertia,
+                              physicsClientId=self.c)
+        self.constraints, self.filtered, self.frozen = [], [], []
+
+    def close(self) -> None:
+        """Free the saved start state."""
+        pb.removeState(self.state, physicsClientId=self.c)
+
+    def step(self, n: int = 1) -> None:
+        """Advance the simulation ``n`` steps (counted in :attr:`n_steps`)."""
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=self.c)
+        self.n_steps += n
+
+    def body_pose(self, body: int) -> np.ndarray:
+        """T_world_body (4, 4) of ``body`` now (pybullet's base frame)."""
+        pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=self.c)
+        return pose_to_matrix(pos, quat)
+
+    def mesh_pose(self, body: int) -> np.ndarray:
+        """T_world_mesh now (the scene's object frame) of ``body``."""
+        return self.body_pose(body) @ self.mesh_from_body[body]
+
+    def surface_normal(self, body: int, point: np.ndarray) -> np.ndarray:
+        """(3,) world outward normal of the true mesh of ``body`` nearest the world ``point``,
+        in the mesh frame (constant under rigid motion)."""
+        mesh, scale = self.meshes[body]
+        T = self.mesh_pose(body)
+        local = (np.linalg.inv(T) @ np.append(point, 1.0))[:3] / scale
+        _, _, tri = mesh.nearest.on_surface(local[None])
+        return mesh.face_normals[int(tri[0])].copy()
+
+    def outcome(self, target: int, z0: float, reason: str, **kw) -> dict:
+        """The trial's result fields (``reason`` becomes ``not_lifted`` below ``min_lift``);
+        ends the trial."""
+        lift = self.body_pose(target)[2, 3] - z0
+        if reason == "success" and lift < self.cfg.min_lift:
+            reason = "not_lifted"
+        out = dict(success=reason == "success", reason=reason, lift=lift,
+                   frozen=len(self.frozen), steps=self.n_steps)
+        out.update(kw)
+        self.end()
+        return out
+
+
+
+def _shake_offsets(n: int, dt: float, cfg: DynamicsConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(world translation (3,), grasp-frame rotation (3, 3)) per shake step, enveloped by
+    sin^2 so the motion starts and ends at rest."""
+    from scipy.spatial.transform import Rotation
+
+    out = []
+    for k in range(1, n + 1):
+        env = math.sin(math.pi * k / n) ** 2
+        w = 2 * math.pi * cfg.shake_frequency * k * dt
+        dp = cfg.shake_translation * env * np.array([math.sin(w), math.cos(w) - 1, math.sin(2 * w)])
+        rv = cfg.shake_rotation * env * np.array([0.0, math.sin(w), math.sin(2 * w)])
+        out.append((dp, Rotation.from_rotvec(rv).as_matrix()))
+    return out
+
+
+def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: float) -> dict:
+    """One parallel-jaw trial; ``T`` is the body pose (fingertips at x = 0)."""
+    cfg, g, dt = ctx.cfg, ctx.gripper, ctx.dt
+    body = ctx.world.bodies[target_id]
+    fast = ctx.planner is not None
+    x = T[:3, 0]
+    pre = T.copy()
+    pre[:3, 3] -= x * cfg.pregrasp_distance
+    top = T.copy()
+    top[2, 3] += cfg.lift_height
+    boxes = None
+    if fast:
+        wiggle = cfg.shake_translation * 2 + cfg.shake_rotation * ctx.planner.reach if cfg.shake \
+            else 0.0
+        boxes = ctx.planner.sweep_boxes(body, pre, T, top, wiggle, np.zeros(3))
+    z0 = ctx.begin(body, boxes)
+    g.place(pre, open_w)
+    quat = matrix_to_pose(T)[1]
+    for s in _min_jerk(_steps(cfg.pregrasp_distance / cfg.approach_speed, dt)):
+        g.drive(pre[:3, 3] + s * (T[:3, 3] - pre[:3, 3]), quat)
+        ctx.step()
+    g.close()
+    still = 0
+    travel = (open_w - g.spec.min_width) / 2
+    for k in range(_steps(travel / 0.1 + 0.2, dt)):
+        ctx.step()
+        still = still + 1 if k >= 6 and g.finger_speed() < 0.005 else 0
+        if still >= 6:
+            break
+    ctx.step(_steps(0.05, dt))
+    left, right = g.contacts_with(body)
+    held = left > 0 and right > 0
+    T_g0 = g.pose()
+    rel0 = np.linalg.inv(T_g0) @ ctx.body_pose(body)
+
+    def finish(reason: str) -> dict:
+        lc, rc = g.contacts_with(body)
+        rel = np.linalg.inv(g.pose()) @ ctx.body_pose(body)
+        slip = float(np.linalg.norm(rel[:3, 3] - rel0[:3, 3]))
+        return ctx.outcome(body, z0, reason, slip=slip, contacts=(lc, rc), width=g.width())
+
+    if fast and not held:
+        return finish("empty")
+    path: list[tuple[np.ndarray, np.ndarray]] = []
+    for s in _min_jerk(_steps(cfg.lift_duration, dt)):
+        path.append((T[:3, 3] + s * (top[:3, 3] - T[:3, 3]), T[:3, :3]))
+    if cfg.shake:
+        for dp, R in _shake_offsets(_steps(cfg.shake_duration, dt), dt, cfg):
+            path.append((top[:3, 3] + dp, T[:3, :3] @ R))
+    path.extend([(top[:3, 3], T[:3, :3])] * _steps(cfg.hold_duration, dt))
+    empty_checks = 0
+    for k, (pos, R) in enumerate(path):
+        M = np.eye(4)
+        M[:3, :3] = R
+        g.drive(pos, matrix_to_pose(M)[1])
+        ctx.step()
+        if fast and k % 8 == 7:
+            empty_checks = empty_checks + 1 if sum(g.contacts_with(body)) == 0 else 0
+            if empty_checks >= 3:
+                return finish("dropped")
+    left, right = g.contacts_with(body)
+    if left > 0 and right > 0:
+        return finish("success")
+    return finish("dropped" if held else "empty")
+
+
+def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.0) -> dict:
+    """One suction trial; ``T`` is the cup pose (x = approach, origin = lip centre)."""
+    cfg, g, dt = ctx.cfg, ctx.gripper, ctx.dt
+    spec = g.spec
+    body = ctx.world.bodies[target_id]
+    fast = ctx.planner is not None
+    x = T[:3, 0]
+    pre = T.copy()
+    pre[:3, 3] -= x * cfg.pregrasp_distance
+    end = T[:3, 3] + x * cfg.approach_overshoot
+    move = np.array([cfg.move_distance, 0.0, 0.0])
+    top = T.copy()
+    top[2, 3] += cfg.lift_height
+    boxes = ctx.planner.sweep_boxes(body, pre, T, top, 0.01, move) if fast else None
+    z0 = ctx.begin(body, boxes)
+    g.place(pre)
+    quat = matrix_to_pose(T)[1]
+    n_app = _steps((cfg.pregrasp_distance + cfg.approach_overshoot) / cfg.approach_speed, dt)
+    touched = False
+    for k in range(1, n_app + 1):
+        g.drive(pre[:3, 3] + (end - pre[:3, 3]) * (k / n_app), quat)
+        ctx.step()
+        if g.contacts_with(body)[0] > 0:
+            touched = True
+            break
+    nan = float("nan")
+    if not touched:
+        return ctx.outcome(body, z0, "no_contact", contacts=(0, 0), max_force=nan, max_bend=nan)
+    T_cup = g.pose()
+    pos, quat = matrix_to_pose(T_cup)
+    g.drive(pos, quat)
+    n_local = ctx.surface_normal(body, T_cup[:3, 3])
+    R_mesh = ctx.mesh_pose(body)[:3, :3]
+    bend0 = _angle(T_cup[:3, 0], -(R_mesh @ n_local))
+    if bend0 > spec.bend_limit:
+        return ctx.outcome(body, z0, "tilt", contacts=(1, 0), max_force=0.0, max_bend=bend0)
+    child = np.linalg.inv(ctx.body_pose(body)) @ T_cup
+    cpos, cquat = matrix_to_pose(child)
+    cid = pb.createConstraint(g.body, -1, body, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], cpos,
+                              childFrameOrientation=cquat, physicsClientId=ctx.c)
+    pb.changeConstraint(cid, maxForce=3.0 * spec.force_limit, physicsClientId=ctx.c)
+    ctx.constraints.append(cid)
+    pb.setCollisionFilterPair(g.body, body, -1, -1, 0, physicsClientId=ctx.c)
+    ctx.filtered.append(body)
+    # bellows compliance: the peel moment force_limit x cup_radius bends the cup by bend_limit
+    k_bend = spec.force_limit * spec.cup_radius / spec.bend_limit
+    start = T_cup[:3, 3].copy()
+    lifted = start + np.array([0.0, 0.0, cfg.lift_height])
+    path = [start] * _steps(0.05, dt)
+    path += [start + s * (lifted - start) for s in _min_jerk(_steps(cfg.lift_duration, dt))]
+    path += [lifted + s * move for s in _min_jerk(_steps(cfg.move_duration, dt))]
+    path += [lifted + move] * _steps(cfg.hold_duration, dt)
+    max_f, max_b, reason = 0.0, bend0, "success"
+    for p in path:
+        g.drive(p, quat)
+        ctx.step()
+        if reason != "success":
+            continue
+        state = pb.getConstraintState(cid, physicsClientId=ctx.c)
+        f = float(np.linalg.norm(state[:3]))
+        R_mesh = ctx.mesh_pose(body)[:3, :3]
+        bend = _angle(g.pose()[:3, 0], -(R_mesh @ n_local)) + float(np.linalg.norm(state[3:6])) \
+            / k_bend
+        max_f, max_b = max(max_f, f), max(max_b, bend)
+        if f > spec.force_limit or bend > spec.bend_limit:
+            reason = "force" if f > spec.force_limit else "bend"
+            pb.removeConstraint(cid, physicsClientId=ctx.c)
+            ctx.constraints.remove(cid)
+            if fast:
+                break
+    rel = np.linalg.inv(g.pose()) @ ctx.body_pose(body)
+    rel0 = child if reason == "success" else rel
+    slip = float(np.linalg.norm(np.linalg.inv(rel0)[:3, 3] - np.linalg.inv(rel)[:3, 3]))
+    return ctx.outcome(body, z0, reason, contacts=(g.contacts_with(body)[0], 0),
+                       max_force=max_f, max_bend=max_b, slip=slip)

@@ -1,0 +1,105 @@
+import dataclasses
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from simmees.config import (
+    Config,
+    ConfigError,
+    config_from_dict,
+    config_hash,
+    config_to_dict,
+    get_preset,
+    load_config,
+    save_config,
+)
+
+
+def test_paper_preset_has_the_papers_values():
+    cfg = get_preset("paper")
+    assert (cfg.scene.min_objects, cfg.scene.max_objects) == (1, 20)
+    assert cfg.scene.scale_range == (1.0, 1.5)
+    assert cfg.scene.friction_range == (0.0, 1.0)
+    assert cfg.scene.drop_xy_range == (-0.1, 0.1) and cfg.scene.drop_z_range == (0.5, 0.8)
+    assert cfg.scene.drop_interval == 0.5
+    assert cfg.frames.frames_per_scene == 800
+    assert cfg.frames.viewpoint.rho_range == (0.5, 10.0)
+    assert cfg.frames.viewpoint.phi_range == (0.0, math.pi / 2)
+    assert (cfg.seal.rings, cfg.seal.vertices_per_ring, cfg.seal.max_spring_strain) == (15, 64, 0.1)
+    assert cfg.num_scenes == 500
+
+
+def test_demo_preset_is_small_and_distinct():
+    demo = get_preset("demo")
+    assert demo.num_scenes < 10 and demo.frames.frames_per_scene < 10
+    assert config_hash(demo) != config_hash(get_preset("paper"))
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".yaml", ".json"])
+@pytest.mark.parametrize("preset", ["paper", "demo"])
+def test_round_trip_through_files(tmp_path, suffix, preset):
+    cfg = get_preset(preset)
+    cfg.seed = 17
+    path = tmp_path / f"cfg{suffix}"
+    save_config(cfg, path)
+    back = load_config(path)
+    assert back == cfg
+    assert config_hash(back) == config_hash(cfg)
+
+
+def test_partial_file_overrides_only_what_it_names(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text('preset = "demo"\nseed = 3\n[scene]\nmax_objects = 5\n')
+    cfg = load_config(path)
+    demo = get_preset("demo")
+    assert cfg.seed == 3 and cfg.scene.max_objects == 5
+    assert cfg.frames == demo.frames and cfg.scene.scale_range == demo.scene.scale_range
+
+
+def test_unknown_setting_names_the_valid_ones(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[scene]\nmax_object = 5\n")
+    with pytest.raises(ConfigError, match=r"unknown setting\(s\) max_object.*max_objects"):
+        load_config(path)
+
+
+def test_wrong_type_is_reported_with_its_location():
+    with pytest.raises(ConfigError, match="scene.scale_range: expected 2 values"):
+        config_from_dict({"scene": {"scale_range": [1.0]}})
+    with pytest.raises(ConfigError, match="seed: expected int"):
+        config_from_dict({"seed": "zero"})
+
+
+def test_unreadable_and_invalid_files(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read config file"):
+        load_config(tmp_path / "missing.toml")
+    bad = tmp_path / "broken.toml"
+    bad.write_text("[scene\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match="unknown config format"):
+        load_config(tmp_path / "x.ini")
+
+
+def test_unknown_preset_lists_valid_ones():
+    with pytest.raises(ConfigError, match="valid presets: demo, paper"):
+        get_preset("huge")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    max_objects=st.integers(1, 40),
+    strain=st.floats(0.01, 0.5),
+    rho=st.tuples(st.floats(0.1, 2.0), st.floats(2.0, 20.0)),
+)
+def test_dict_round_trip_property(seed, max_objects, strain, rho):
+    cfg = Config(seed=seed)
+    cfg.scene.max_objects = max_objects
+    cfg.seal.max_spring_strain = strain
+    cfg.frames.viewpoint.rho_range = rho
+    back = config_from_dict(config_to_dict(cfg))
+    assert back == cfg
+    assert dataclasses.asdict(back) == dataclasses.asdict(cfg)

@@ -1,0 +1,195 @@
+"""Physical checks of the dynamics trials on purpose-built scenes (boxes, a pile, a plate)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from simmees.assets.library import ObjectLibrary
+from simmees.config import Config, DynamicsConfig
+from simmees.generation.dynamics import REASONS, simulate_grasps
+from simmees.generation.scene import Scene, SceneInstance
+
+BOX = (0.05, 0.05, 0.10)        # narrow box, 5 cm across: fits both parallel jaws
+WIDE = (0.12, 0.12, 0.05)       # wider than the Fetch's 7.83 cm opening
+PLATE = (0.30, 0.30, 0.02)
+
+
+def _library() -> ObjectLibrary:
+    return ObjectLibrary.from_meshes(
+        [trimesh.creation.box(BOX), trimesh.creation.box(WIDE), trimesh.creation.box(PLATE)],
+        names=["box", "wide", "plate"],
+    )
+
+
+LIB = _library()
+
+
+def _inst(i: int, oid: int, mass: float, mu: float, z: float) -> SceneInstance:
+    T = np.eye(4)
+    T[2, 3] = z
+    return SceneInstance(i, oid, f"o{i}", "custom", 1, 1, 1.0, mass, mu, T)
+
+
+def _scene(*instances: SceneInstance) -> Scene:
+    return Scene(0, 0, list(instances), LIB.fingerprint)
+
+
+def _frame(x, y, p) -> np.ndarray:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, np.cross(x, y), p
+    return T
+
+
+def _top_down(z: float) -> np.ndarray:
+    return _frame([0, 0, -1], [1, 0, 0], [0, 0, z])
+
+
+def _tilted(T: np.ndarray, deg: float) -> np.ndarray:
+    """``T`` rotated by ``deg`` about its own z axis (tilts the approach)."""
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    out = T.copy()
+    out[:3, :3] = T[:3, :3] @ R
+    return out
+
+
+LIGHT = _scene(_inst(1, 0, 0.3, 0.6, BOX[2] / 2))
+TOP = BOX[2]                     # top face of the box on the ground
+
+
+@pytest.mark.parametrize("cup", ["suction_15mm", "suction_25mm"])
+def test_suction_light_box_top_face_succeeds(cup):
+    r = simulate_grasps(LIGHT, LIB, cup, _top_down(TOP)[None], target_ids=[1])
+    assert r.success[0], r.reason
+    assert r.lift[0] >= 0.15
+    assert r.max_force[0] < 20.0
+
+
+def test_suction_heavy_box_breaks_on_force():
+    heavy = _scene(_inst(1, 0, 3.0, 0.6, BOX[2] / 2))
+    r = simulate_grasps(heavy, LIB, "suction_15mm", _top_down(TOP)[None], target_ids=[1])
+    assert not r.success[0]
+    assert r.reason[0] == "force"
+    assert r.lift[0] < 0.05
+
+
+def test_suction_tilted_cup_fails():
+    poses = np.stack([_tilted(_top_down(TOP), 15.0), _tilted(_top_down(TOP), 3.0)])
+    r = simulate_grasps(LIGHT, LIB, "suction_25mm", poses, target_ids=[1, 1])
+    assert r.reason[0] == "tilt" and not r.success[0]
+    assert r.success[1], r.reason[1]
+
+
+# a box at the bottom of a pile: a 20 kg plate rests on it
+PILE = _scene(_inst(1, 0, 0.3, 0.5, BOX[2] / 2), _inst(2, 2, 20.0, 0.5, BOX[2] + PLATE[2] / 2))
+SIDE_SUCTION = _frame([-1, 0, 0], [0, 1, 0], [BOX[0] / 2, 0, 0.05])
+SIDE_GRASP = _frame([1, 0, 0], [0, 1, 0], [0, 0, 0.05])
+
+
+@pytest.mark.parametrize("ee, pose", [("suction_25mm", SIDE_SUCTION), ("fetch", SIDE_GRASP),
+                                      ("robotiq_2f140", SIDE_GRASP)])
+def test_bottom_of_pile_fails_in_clutter_succeeds_single(ee, pose):
+    clutter = simulate_grasps(PILE, LIB, ee, pose[None], target_ids=[1], mode="clutter")
+    single = simulate_grasps(PILE, LIB, ee, pose[None], target_ids=[1], mode="single")
+    assert not clutter.success[0], clutter.reason
+    assert single.success[0], single.reason
+
+
+@pytest.mark.parametrize("ee", ["fetch", "robotiq_2f140"])
+def test_parallel_jaw_narrow_box_succeeds(ee):
+    r = simulate_grasps(LIGHT, LIB, ee, _top_down(TOP - 0.02)[None], target_ids=[1])
+    assert r.success[0], r.reason
+    assert r.contacts[0].min() > 0 and r.lift[0] >= 0.15
+    assert abs(r.width[0] - BOX[0]) < 0.01
+
+
+def test_parallel_jaw_too_wide_fails():
+    wide = _scene(_inst(1, 1, 0.3, 0.8, WIDE[2] / 2))
+    r = simulate_grasps(wide, LIB, "fetch", _top_down(WIDE[2] - 0.015)[None], target_ids=[1])
+    assert not r.success[0]
+    assert r.lift[0] < 0.05
+
+
+def test_parallel_jaw_frictionless_heavy_fails():
+    slick = _scene(_inst(1, 0, 2.0, 0.0, BOX[2] / 2))
+    r = simulate_grasps(slick, LIB, "fetch", _top_down(TOP - 0.02)[None], target_ids=[1])
+    assert not r.success[0]
+    assert r.reason[0] in ("dropped", "not_lifted", "empty")
+
+
+def test_reasons_are_documented_and_fast_path_agrees():
+    poses = np.stack([_top_down(TOP - 0.02), _tilted(_top_down(TOP - 0.02), 10.0)])
+    fast = simulate_grasps(PILE, LIB, "fetch", poses, target_ids=[1, 1])
+    full = simulate_grasps(PILE, LIB, "fetch", poses, target_ids=[1, 1],
+                           config=DynamicsConfig(fast=False))
+    assert set(fast.reason) | set(full.reason) <= set(REASONS)
+    np.testing.assert_array_equal(fast.success, full.success)
+
+
+def test_trials_independent_of_candidate_order():
+    poses = np.stack([SIDE_GRASP, _top_down(TOP - 0.02), _tilted(SIDE_GRASP, 5.0)])
+    for fast in (True, False):
+        cfg = DynamicsConfig(fast=fast)
+        a = simulate_grasps(PILE, LIB, "fetch", poses, target_ids=[1, 1, 1], config=cfg)
+        b = simulate_grasps(PILE, LIB, "fetch", poses[::-1], target_ids=[1, 1, 1], config=cfg)
+        one = simulate_grasps(PILE, LIB, "fetch", poses[1:2], target_ids=[1], config=cfg)
+        np.testing.assert_array_equal(a.success, b.success[::-1])
+        np.testing.assert_array_equal(a.lift, b.lift[::-1])
+        np.testing.assert_array_equal(a.lift[1:2], one.lift)
+
+
+_CHILD = """
+import json, sys
+sys.path.insert(0, {tests!r})
+import numpy as np
+import test_dynamics as t
+r = t.simulate_grasps(t.PILE, t.LIB, {ee!r}, np.stack({poses!r}), target_ids=[1, 1])
+print(json.dumps([r.success.tolist(), r.lift.tolist(), r.slip.tolist()]))
+"""
+
+
+@pytest.mark.parametrize("ee", ["fetch", "suction_25mm"])
+def test_same_verdict_in_two_processes(ee):
+    from pathlib import Path
+
+    pose = SIDE_SUCTION if ee.startswith("suction") else SIDE_GRASP
+    poses = [pose.tolist(), _tilted(pose, 4.0).tolist()]
+    code = _CHILD.format(tests=str(Path(__file__).parent), ee=ee, poses=poses)
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.strip().splitlines()[-1] for _ in range(2)]
+    assert json.loads(outs[0]) == json.loads(outs[1])
+
+
+def test_full_config_is_accepted_and_chain_stays_dynamic():
+    cfg = Config()
+    cfg.dynamics.lift_duration = 0.6
+    r = simulate_grasps(LIGHT, LIB, "suction_15mm", _top_down(TOP)[None], target_ids=[1],
+                        config=cfg)
+    assert r.success[0], r.reason
+    assert r.extra["config"].lift_duration == 0.6
+    # a three-high stack beside the target: the target touches box 2 only, box 3 is 2 hops away
+    stack = _scene(_inst(1, 0, 0.3, 0.5, BOX[2] / 2), _inst(2, 2, 0.5, 0.5, BOX[2] + PLATE[2] / 2),
+                   _inst(3, 0, 0.3, 0.5, BOX[2] + PLATE[2] + BOX[2] / 2))
+    from simmees.generation.freezing import FreezePlanner
+    from simmees.generation.gripper_body import GripperBody
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.world import build_world
+
+    client, _ = connect()
+    try:
+        world = build_world(client, stack, LIB)
+        planner = FreezePlanner(world, GripperBody(client, "fetch"), contact_depth=2)
+        b = world.bodies
+        assert planner.contact_chain(b[1]) == {b[1], b[2], b[3]}
+        planner.contact_depth = 1
+        assert planner.contact_chain(b[1]) == {b[1], b[2]}
+    finally:
+        disconnect(client)

@@ -1,0 +1,208 @@
+"""Frames: depth lies on the true meshes, masks match K/cam_pose, boxes, determinism, renderers."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import open3d as o3d
+import pytest
+import trimesh
+
+from simmees.assets.library import ObjectLibrary
+from simmees.config import FrameConfig
+from simmees.generation.cameras import project_points
+from simmees.generation.frames import render_frames
+from simmees.generation.render import renderer_client
+from simmees.generation.scene import Scene, SceneInstance
+
+
+def hand_scene(k: int = 5, seed: int = 0) -> tuple[Scene, ObjectLibrary]:
+    """K primitives resting on the ground at random orientations (a settled-like pile)."""
+    meshes = [
+        trimesh.creation.box([0.08, 0.05, 0.04]),
+        trimesh.creation.cylinder(0.03, 0.1, sections=32),
+        trimesh.creation.icosphere(3, 0.035),
+        trimesh.creation.capsule(0.06, 0.02),
+        trimesh.creation.cone(0.04, 0.07),
+    ]
+    lib = ObjectLibrary.from_meshes(meshes, categories=["box", "cyl", "sphere", "capsule", "cone"])
+    rng = np.random.default_rng(seed)
+    insts = []
+    for i in range(k):
+        oid = i % len(meshes)
+        T = trimesh.transformations.random_rotation_matrix(rng.random(3))
+        m = lib[oid].mesh.copy()
+        m.apply_transform(T)
+        T[:2, 3] = rng.uniform(-0.12, 0.12, 2)
+        T[2, 3] = -m.bounds[0, 2]
+        a = lib[oid]
+        insts.append(SceneInstance(i + 1, oid, a.name, a.category, lib.category_id(a.category),
+                                   1, 1.0, 0.1, 0.5, T))
+    return Scene(0, seed, insts, lib.fingerprint), lib
+
+
+def _o3d_scene(meshes) -> o3d.t.geometry.RaycastingScene:
+    rs = o3d.t.geometry.RaycastingScene()
+    for m in meshes:
+        rs.add_triangles(o3d.core.Tensor(np.asarray(m.vertices, np.float32)),
+                         o3d.core.Tensor(np.asarray(m.faces, np.uint32)))
+    return rs
+
+
+def _cfg(width=640, height=480, jitter_px=2.0) -> FrameConfig:
+    cfg = FrameConfig()
+    cfg.viewpoint.rho_range = (0.5, 1.5)
+    cfg.viewpoint.phi_range = (0.0, 1.2)
+    cfg.camera.width, cfg.camera.height = width, height
+    cfg.camera.principal_jitter_px = jitter_px
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    scene, lib = hand_scene(6, seed=3)
+    # a large principal-point jitter exercises off-centre projection matrices
+    frames = render_frames(scene, lib, _cfg(jitter_px=15.0), np.random.default_rng(7),
+                           num_frames=4)
+    return scene, lib, frames
+
+
+def test_shapes_and_dtypes(rendered):
+    scene, _, f = rendered
+    k, n = scene.num_instances, 4
+    assert f.rgb.shape == (n, 480, 640, 3) and f.rgb.dtype == np.uint8
+    assert f.depth.shape == (n, 480, 640) and f.depth.dtype == np.float32
+    assert f.instance_mask.dtype == np.uint16 and f.semantic_mask.dtype == np.uint16
+    assert f.K.shape == (n, 3, 3) and f.cam_pose.shape == (n, 4, 4)
+    assert f.boxes_2d.shape == (n, k, 4) and f.visible_pixels.shape == (n, k)
+    assert f.box3d_center.shape == (k, 3) and f.box3d_rotation.shape == (k, 3, 3)
+    assert set(np.unique(f.instance_mask)) <= set(range(k + 1))
+    # semantic mask is the instance mask through the category table
+    lut = np.concatenate([[0], f.semantic_ids])
+    assert np.array_equal(f.semantic_mask, lut[f.instance_mask])
+    assert (f.instance_mask == 0).any() and (f.depth[f.instance_mask == 0] > 0).any()  # ground
+
+
+def test_depth_lies_on_true_meshes(rendered):
+    scene, lib, f = rendered
+    from simmees.generation.pointcloud import depth_to_points
+
+    meshes = scene.instance_meshes(lib)
+    for i in range(len(f)):
+        pts = depth_to_points(f.depth[i], f.K[i], f.cam_pose[i])
+        ids = f.instance_mask[i][f.depth[i] > 0]
+        for k, mesh in enumerate(meshes, start=1):
+            sel = pts[ids == k]
+            if len(sel) < 50:
+                continue
+            rs = _o3d_scene([mesh])
+            dist = rs.compute_distance(o3d.core.Tensor(sel.astype(np.float32))).numpy()
+            assert np.median(dist) <= 2e-3, (i, k, np.median(dist))
+            assert np.percentile(dist, 95) <= 5e-3, (i, k, np.percentile(dist, 95))
+
+
+def test_projected_visible_points_land_in_mask(rendered):
+    scene, lib, f = rendered
+    meshes = scene.instance_meshes(lib)
+    rs = _o3d_scene(meshes)
+    for i in range(len(f)):
+        for k, mesh in enumerate(meshes, start=1):
+            pts, _ = trimesh.sample.sample_surface(mesh, 3000, seed=k)
+            eye = f.cam_pose[i][:3, 3]
+            d = pts - eye
+            rays = np.concatenate([np.broadcast_to(eye, d.shape), d], 1).astype(np.float32)
+            hit = rs.cast_rays(o3d.core.Tensor(rays))
+            visible = (hit["geometry_ids"].numpy() == k - 1) & (hit["t_hit"].numpy() > 0.999)
+            uv, z = project_points(pts[visible], f.K[i], f.cam_pose[i])
+            px = np.round(uv).astype(int)
+            inside = (px[:, 0] >= 0) & (px[:, 0] < 640) & (px[:, 1] >= 0) & (px[:, 1] < 480)
+            if inside.sum() < 30:
+                continue
+            r, c = px[inside, 1], px[inside, 0]
+            exact = f.instance_mask[i][r, c] == k
+            # a point within half a pixel of the silhouette may round onto the neighbour
+            pad = np.pad(f.instance_mask[i] == k, 1)
+            near = np.zeros(len(r), bool)
+            for dr in (0, 1, 2):
+                for dc in (0, 1, 2):
+                    near |= pad[r + dr, c + dc]
+            assert exact.mean() >= 0.8, (i, k, exact.mean())
+            assert near.mean() >= 0.995, (i, k, near.mean())
+
+
+def test_boxes_enclose_masks_and_vertices(rendered):
+    scene, lib, f = rendered
+    for i in range(len(f)):
+        for k in range(1, scene.num_instances + 1):
+            rows, cols = np.nonzero(f.instance_mask[i] == k)
+            assert f.visible_pixels[i, k - 1] == len(rows)
+            if len(rows) == 0:
+                assert (f.boxes_2d[i, k - 1] == -1).all()
+                continue
+            assert tuple(f.boxes_2d[i, k - 1]) == (cols.min(), rows.min(), cols.max(), rows.max())
+    for k, mesh in enumerate(scene.instance_meshes(lib)):
+        R, c, e = f.box3d_rotation[k], f.box3d_center[k], f.box3d_extents[k]
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-9)
+        local = (mesh.vertices - c) @ R
+        assert (np.abs(local) <= e / 2 + 1e-9).all()
+        assert np.prod(e) <= 1.01 * np.prod(mesh.bounding_box.extents)  # tight, not axis slack
+
+
+def test_light_recorded_and_in_range(rendered):
+    _, _, f = rendered
+    cfg = FrameConfig().light
+    assert ((f.light_position[:, :2] >= -4.5) & (f.light_position[:, :2] <= 4.5)).all()
+    assert ((f.light_position[:, 2] >= 3) & (f.light_position[:, 2] <= 8)).all()
+    assert ((f.light_radius >= 0.5) & (f.light_radius <= 2)).all()
+    assert all(cfg.colors[n] == t for n, t in zip(f.light_color, f.light_temperature, strict=True))
+
+
+_CHILD = """
+import hashlib, json, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_frames import hand_scene, _cfg
+from simmees.generation.frames import render_frames
+from simmees.generation.rng import scene_rng
+scene, lib = hand_scene(4, seed=1)
+f = render_frames(scene, lib, _cfg(320, 240), scene_rng(5, 0, "frames"), num_frames=2,
+                  renderer={renderer!r})
+h = {{k: hashlib.sha256(np.ascontiguousarray(v).tobytes()).hexdigest()
+     for k, v in f.arrays().items()}}
+print("RESULT" + json.dumps({{"renderer": f.renderer, "hashes": h}}))
+"""
+
+
+def _child(renderer: str) -> dict:
+    import pathlib
+
+    code = _CHILD.format(tests=str(pathlib.Path(__file__).parent), renderer=renderer)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    line = [s for s in out.stdout.splitlines() if s.startswith("RESULT")][0]
+    return json.loads(line[len("RESULT"):])
+
+
+def test_same_seed_bit_identical_across_processes():
+    a, b = _child("auto"), _child("auto")
+    assert a == b
+
+
+def test_egl_and_tiny_agree():
+    _, kind = renderer_client("auto")
+    if kind != "egl":
+        pytest.skip("the pybullet EGL plugin does not load here; only TinyRenderer is available")
+    scene, lib = hand_scene(5, seed=2)
+    cfg = _cfg(320, 240)
+    a = render_frames(scene, lib, cfg, np.random.default_rng(3), num_frames=3, renderer="egl")
+    b = render_frames(scene, lib, cfg, np.random.default_rng(3), num_frames=3, renderer="tiny")
+    assert (a.renderer, b.renderer) == ("egl", "tiny")
+    differ = a.instance_mask != b.instance_mask
+    # both rasterisers sample the same pixel centres; only fill-rule ties at contact edges differ;
+    # TinyRenderer's depth is ~1 % off EGL's (measured), see docs/frames.md
+    assert differ.mean() <= 2e-4, differ.sum()
+    assert np.array_equal(a.K, b.K) and np.array_equal(a.cam_pose, b.cam_pose)
+    both = (a.depth > 0) & (b.depth > 0) & ~differ
+    rel = np.abs(a.depth - b.depth)[both] / a.depth[both]
+    assert np.percentile(rel, 99) < 2e-2, np.percentile(rel, 99)
