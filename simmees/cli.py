@@ -153,11 +153,17 @@ def cmd_objects(args: argparse.Namespace) -> int:
     if args.objects_verb == "import":
         from simmees.assets.importer import import_objects
 
-        report = import_objects(Path(args.src), Path(args.dst))
-        print(report)
-        lib = ObjectLibrary.from_folder(Path(args.dst))
-        print(lib)
-        return 0 if len(lib) else 1
+        if not Path(args.src).is_dir():
+            raise CliError(f"{args.src} is not a folder of meshes (OBJ, STL, PLY, GLB)")
+        report = import_objects(Path(args.src), Path(args.dst), scale=args.scale)
+        for err in report.errors:
+            print(f"skipped {err}")
+        print(f"imported {len(report.imported)} meshes into {args.dst}, "
+              f"{len(report.errors)} skipped")
+        if not report.imported:
+            return 1
+        print(ObjectLibrary.from_folder(Path(args.dst), scale=1.0))
+        return 0
     raise CliError(f"unknown objects verb {args.objects_verb!r}")
 
 
@@ -211,6 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     q = osub.add_parser("import", help="validate meshes (OBJ/STL/PLY/GLB) into a library folder")
     q.add_argument("src")
     q.add_argument("dst")
+    q.add_argument("--scale", type=float, default=1.0,
+                   help="multiply coordinates by this (0.001 for millimetre files)")
     p.set_defaults(func=cmd_objects)
 
     p = sub.add_parser("config", help="print or save a preset's full config")

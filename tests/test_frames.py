@@ -206,3 +206,102 @@ def test_egl_and_tiny_agree():
     both = (a.depth > 0) & (b.depth > 0) & ~differ
     rel = np.abs(a.depth - b.depth)[both] / a.depth[both]
     assert np.percentile(rel, 99) < 2e-2, np.percentile(rel, 99)
+
+
+def test_ground_is_the_exact_plane(rendered):
+    from simmees.generation.pointcloud import depth_to_points
+
+    _, _, f = rendered
+    for i in range(len(f)):
+        ground = (f.instance_mask[i] == 0) & (f.depth[i] > 0)
+        assert ground.mean() > 0.2
+        pts = depth_to_points(np.where(ground, f.depth[i], 0), f.K[i], f.cam_pose[i])
+        assert np.abs(pts[:, 2]).max() < 1e-5  # analytic ray/plane depth, no raster error
+
+
+def test_boxes_2d_match_brute_force_on_random_masks():
+    from simmees.generation.frames import boxes_2d
+
+    rng = np.random.default_rng(0)
+    mask = np.zeros((37, 53), np.uint16)
+    for k in range(1, 7):
+        r, c = rng.integers(0, 30, 2)
+        mask[r : r + rng.integers(1, 8), c : c + rng.integers(1, 20)] = k
+    mask[5, 5] = 9  # ids above K are ignored
+    boxes, count = boxes_2d(mask, 7)
+    for k in range(1, 8):
+        rows, cols = np.nonzero(mask == k)
+        assert count[k - 1] == len(rows)
+        want = (cols.min(), rows.min(), cols.max(), rows.max()) if len(rows) else (-1,) * 4
+        assert tuple(boxes[k - 1]) == want
+
+
+def test_pixel_normals_exact_on_a_plane_and_not_bent_at_silhouettes():
+    from simmees.generation.cameras import nominal_intrinsics
+    from simmees.generation.render import depth_normals
+
+    K = nominal_intrinsics(_cfg(160, 120).camera)
+    K[0, 2] += 3.0
+    n_true = np.array([0.3, -0.4, -1.0]) / np.linalg.norm([0.3, -0.4, -1.0])
+    u, v = np.meshgrid(np.arange(160), np.arange(120))
+    ray = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u * 1.0)], -1)
+    depth = (-1.0 / (ray @ n_true)).astype(np.float32)  # plane n.x = 1 (n toward the camera)
+    inst = np.ones((120, 160), np.uint16)
+    depth[:, 100:] *= 0.7  # a nearer second instance: a silhouette edge at column 100
+    inst[:, 100:] = 2
+    depth[:5] = 0.0  # no return
+    n = depth_normals(depth, inst, K)
+    assert np.allclose(n[5:], n_true, atol=1e-3)
+    assert (n[:5] == 0).all()
+
+
+def test_depth_normals_close_to_mesh_normals():
+    from simmees.generation.render import pixel_normals
+
+    scene, lib = hand_scene(5, seed=2)
+    f = render_frames(scene, lib, _cfg(320, 240), np.random.default_rng(1), num_frames=2,
+                      with_normals=True)
+    for i in range(len(f)):
+        idx = np.flatnonzero(f.instance_mask[i].ravel() > 0)
+        n = pixel_normals(f.depth[i], f.instance_mask[i], f.K[i], idx)
+        exact = f.normals[i].reshape(-1, 3)[idx] @ f.cam_pose[i][:3, :3]
+        ang = np.degrees(np.arccos(np.clip(np.sum(n * exact, axis=1), -1, 1)))
+        # EGL's depth buffer steps ~0.1 mm at 1 m (pixels are ~2 mm apart): a few degrees noise
+        assert np.median(ang) < 6.0 and np.mean(ang > 30) < 0.05, (np.median(ang), i)
+
+
+def test_fast_shading_close_to_exact_reference_and_shadows_only_darken():
+    scene, lib = hand_scene(5, seed=2)
+    cfg = _cfg(320, 240)
+    out = {}
+    for shading in ("fast", "exact"):
+        for ss in (0, 2):
+            out[shading, ss] = render_frames(scene, lib, cfg, np.random.default_rng(4), 2,
+                                             shadow_samples=ss, shading=shading)
+    ref = out["exact", 0]
+    for f in out.values():
+        assert np.array_equal(f.depth, ref.depth)
+        assert np.array_equal(f.instance_mask, ref.instance_mask)
+    for ss in (0, 2):
+        d = np.abs(out["fast", ss].rgb.astype(int) - out["exact", ss].rgb)
+        assert d.mean() < 1.0 and np.percentile(d, 99) <= 16, (ss, d.mean())
+    lit, shadowed = out["fast", 0].rgb, out["fast", 2].rgb
+    assert (shadowed <= lit).all() and (shadowed < lit).any(axis=-1).mean() > 1e-3
+
+
+def test_frame_is_independent_of_render_order_and_of_with_normals():
+    from simmees.generation.cameras import nominal_intrinsics, sample_light, spherical_camera_pose
+    from simmees.generation.render import FrameRenderer
+
+    scene, lib = hand_scene(4, seed=1)
+    cfg = _cfg(320, 240)
+    fr = FrameRenderer(scene, lib, cfg.camera, shadow_samples=1)
+    K = nominal_intrinsics(cfg.camera)
+    rng = np.random.default_rng(2)
+    a = (K, spherical_camera_pose(0.8, 0.3, 0.5), sample_light(cfg.light, rng))
+    b = (K, spherical_camera_pose(1.2, 0.9, 2.0), sample_light(cfg.light, rng))
+    first = fr.render(*b)
+    fr.render(*a)
+    again = fr.render(*b, with_normals=True)
+    for key in ("rgb", "depth", "instance_mask", "semantic_mask"):
+        assert np.array_equal(first[key], again[key]), key

@@ -207,42 +207,34 @@ def builtin_spec(name: str) -> EndEffectorSpec:
 
 # --- detailed convex pieces, canonical frame: depth = 0 (fingertips at x = 0) -----------------
 def _fetch_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
-    front, back = -s.finger_depth, -s.finger_depth - s.palm_depth
-    hw, hh = s.palm_width / 2, s.palm_height / 2
-    palm = [
-        gm.chamfered_box([back, -hw, -hh], [front, hw, hh], 0.012, axes=(1, 2)),
+    # The detailed model is the authors' box model plus what the boxes leave out (wrist, finger
+    # carriages, cable guide), so the box model can only miss collisions: the
+    # paper's simplified-gripper false positives.
+    base = _primitive(s)
+    back = -s.finger_depth - s.palm_depth
+    front, t = -s.finger_depth, s.finger_thickness
+    palm = base["palm"] + [
         gm.cylinder_x(0.035, back - 0.03, back + 0.001),  # wrist roll interface
+        gm.box([back + 0.02, -0.045, s.palm_height / 2 - 0.001],
+               [back + 0.09, 0.045, s.palm_height / 2 + 0.008]),  # cable guide / camera mount
     ]
-    t, fh, p = s.finger_thickness, s.finger_height / 2, s.pad_thickness
-    body = np.concatenate([
-        gm.box([front, p, -fh], [-0.008, t, fh]).vertices,
-        gm.box([-0.001, p, -0.8 * fh], [0.0, 0.65 * t, 0.8 * fh]).vertices,
-    ])
-    finger = [
-        gm.hull(body),
-        gm.box([-s.pad_length - 0.002, 0.0, -s.pad_height / 2], [-0.002, p, s.pad_height / 2]),
+    finger = base["finger"] + [
         gm.box([front - 0.015, 0.004, -0.015], [front + 0.001, t + 0.008, 0.015]),  # carriage
     ]
     return {"palm": palm, "finger": finger}
 
 
 def _robotiq_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
+    # As for the Fetch: box model + the linkage envelope that makes the 2F-140 bulky in clutter.
+    base = _primitive(s)
     front, back = -s.finger_depth, -s.finger_depth - s.palm_depth
-    hw, hh = s.palm_width / 2, s.palm_height / 2
-    palm = [
-        gm.chamfered_box([back, -hw, -hh], [front - 0.02, hw, hh], 0.015, axes=(1, 2)),
+    palm = base["palm"] + [
         gm.cylinder_x(0.0375, back - 0.015, back + 0.001),  # coupling
         # base knuckle pivots and the spring linkage housing in front of the body
         gm.chamfered_box([front - 0.021, -0.035, -0.022], [front, 0.035, 0.022], 0.006),
     ]
-    t, fh, p = s.finger_thickness, s.finger_height / 2, s.pad_thickness
-    inner = np.concatenate([
-        gm.box([front, p, -fh], [-0.006, t, fh]).vertices,
-        gm.box([-0.001, p, -0.8 * fh], [0.0, 0.7 * t, 0.8 * fh]).vertices,
-    ])
-    finger = [
-        gm.hull(inner),
-        gm.box([-s.pad_length - 0.002, 0.0, -s.pad_height / 2], [-0.002, p, s.pad_height / 2]),
+    t = s.finger_thickness
+    finger = base["finger"] + [
         # finger knuckle (inner/outer finger joint), bulky and outward of the pad
         gm.chamfered_box([front - 0.022, 0.002, -0.019], [front + 0.004, t + 0.016, 0.019], 0.004),
         # outer knuckle + outer finger linkage envelope back to the base pivots

@@ -28,7 +28,8 @@ __all__ = [
     "fused_object_cloud",
 ]
 
-#: half extent (m) of the ground quad z = 0 used in ray casts (and rendered, see render.py)
+#: half extent (m) of the ground square z = 0 used in ray casts and in the frames' analytic ground
+#: (render.ground_depth)
 GROUND_HALF_EXTENT = 20.0
 
 

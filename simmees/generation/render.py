@@ -375,7 +375,9 @@ class FrameRenderer:
         out = {"depth": depth, "instance_mask": inst, "semantic_mask": self._semantic[inst]}
         exact = self._exact_normals(K, cam_pose, depth, inst) if (
             with_normals or self.shading == "exact") else None
-        out["rgb"] = self._shade(K, cam_pose, depth, inst, light, exact)
+        # RGB never depends on with_normals: fast shading always uses the depth normals
+        shade_with = exact if self.shading == "exact" else None
+        out["rgb"] = self._shade(K, cam_pose, depth, inst, light, shade_with)
         if with_normals:
             out["normals"] = exact
         return out

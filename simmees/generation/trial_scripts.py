@@ -77,6 +77,8 @@ class TrialContext:
         self.planner = FreezePlanner(world, gripper, cfg.freeze_margin, cfg.contact_depth,
                                      self.unsettled) if cfg.fast else None
         self.state = pb.saveState(physicsClientId=self.c)
+        #: object body ids in the canonical (sorted) order
+        self.order = sorted(world.bodies.values())
         self.frozen: list[int] = []
         self.n_steps = 0
         self.constraints: list[int] = []
@@ -108,12 +110,35 @@ class TrialContext:
                                                [0, 0, 0, 1], physicsClientId=self.c)
         pb.stepSimulation(physicsClientId=self.c)
         pb.restoreState(self.state, physicsClientId=self.c)
+        self._canonical_order()
         self.n_steps = 0
         if self.planner is not None and boxes is not None:
-            self.frozen = self.planner.frozen_set(target, boxes)
-            for b in self.frozen:
-                pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+            self.freeze(self.planner.frozen_set(target, boxes))
         return self.body_pose(target)[2, 3]
+
+    def _canonical_order(self) -> None:
+        """Re-insert every object body into the collision world in body-id order.
+
+        ``changeDynamics(mass=0)`` and back removes a body from the collision world and adds it
+        again with a new broadphase proxy (a new unique id, the end of the object array). With
+        ``deterministicOverlappingPairs`` the pairs are sorted by those ids, so the solver's
+        order, and with it the result, would depend on which bodies earlier trials froze.
+        Toggling every body in a fixed order here makes that order the same for every trial.
+        """
+        for b in self.order:
+            mass, inertia = self.dynamics[b]
+            pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+            pb.changeDynamics(b, -1, mass=mass, localInertiaDiagonal=inertia,
+                              physicsClientId=self.c)
+
+    def freeze(self, bodies: list[int]) -> None:
+        """Make ``bodies`` static (mass 0) for the rest of the trial (in the given order; undone
+        by :meth:`end`)."""
+        for b in bodies:
+            if b not in self.frozen:
+                pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.c)
+                pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+                self.frozen.append(b)
 
     def end(self) -> None:
         """Undo the trial's constraints, collision filters and frozen masses."""

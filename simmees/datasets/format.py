@@ -1,0 +1,230 @@
+"""The on-disk dataset format (version :data:`FORMAT_VERSION`, see docs/format.md).
+
+Pure h5py + numpy: nothing here imports pybullet, open3d or :mod:`simmees.generation`, so a
+training job reads datasets without a simulator. Layout of a dataset folder::
+
+    DIR/manifest.json                 format/package version, config, hash, seed, scene status
+    DIR/splits/{train,val,test}.txt   scene ids, one per line
+    DIR/scenes/scene_000042.h5        one scene (written to a temp name, then renamed)
+
+A scene file holds the groups ``scene`` (instances), ``frames``, ``cloud`` and
+``end_effectors/<name>/{candidates,stages,dynamics,dynamics_single}`` plus ``label``; its root
+attribute ``complete`` is written last. Units: metres, kilograms, radians (design.md §2).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+__all__ = [
+    "FORMAT_VERSION",
+    "EffectorRecord",
+    "SceneRecord",
+    "scene_filename",
+    "write_scene",
+    "read_scene",
+    "scene_file_status",
+    "IMAGE_KEYS",
+    "STRING_KEYS",
+]
+
+FORMAT_VERSION = "1.0"
+
+#: per-frame image datasets: chunked one frame per chunk, lzf-compressed
+IMAGE_KEYS = ("rgb", "depth", "instance_mask", "semantic_mask", "normals")
+#: datasets stored as fixed-length bytes and returned as str arrays
+STRING_KEYS = ("name", "category", "light_color", "reason")
+
+
+@dataclass
+class EffectorRecord:
+    """Candidates and verdicts of one end effector in one scene (M candidates).
+
+    ``candidates``: ``poses`` (M, 4, 4) float64 T_world_grasp; ``widths``/``depths`` (M,) float64
+    m (zeros for suction); ``instance_ids`` (M,) int32 target 1..K; ``points``/``normals``
+    (M, 3) float64 world-frame contact point and outward unit normal; parallel jaws also
+    ``angles`` (M,) float64 rad. ``stages``: name -> (M,) int8, 1 pass / 0 fail / -1 not
+    evaluated. ``label`` (M,) int8: 1 iff every stage of the method (not the ablations) passed.
+    ``dynamics`` / ``dynamics_single``: ``reason`` (M,) str ("" = not run), ``lift`` (M,)
+    float64 m (NaN = not run). ``extra``: e.g. ``seal_reason`` (M,) int8 (suction).
+    """
+
+    kind: str
+    candidates: dict[str, np.ndarray]
+    stages: dict[str, np.ndarray]
+    label: np.ndarray
+    dynamics: dict[str, np.ndarray] = field(default_factory=dict)
+    dynamics_single: dict[str, np.ndarray] = field(default_factory=dict)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.label)
+
+
+@dataclass
+class SceneRecord:
+    """Everything stored for one scene (K instances, F frames, N cloud points).
+
+    ``instances``: ``instance_id`` (K,) int32, ``object_id`` (K,) int32, ``name``/``category``
+    (K,) str, ``category_id`` (K,) uint16, ``level`` (K,) int8, ``scale`` (K,) float64,
+    ``mass`` (K,) float64 kg, ``friction`` (K,) float64, ``pose`` (K, 4, 4) float64
+    T_world_object. ``frames``: see docs/format.md (``rgb`` (F, H, W, 3) uint8, ``depth``
+    (F, H, W) float32 m, masks (F, H, W) uint16, ``K`` (F, 3, 3), ``cam_pose`` (F, 4, 4)
+    T_world_camera, lights, boxes). ``cloud``: fused world-frame object cloud ``points``/
+    ``normals`` (N, 3) float32, ``instance_ids`` (N,) int32. ``meta``: JSON-able scene
+    metadata (settle time, removed objects, renderer, timings).
+    """
+
+    scene_id: int
+    seed: int
+    config_hash: str
+    library_fingerprint: str
+    instances: dict[str, np.ndarray]
+    frames: dict[str, np.ndarray]
+    cloud: dict[str, np.ndarray]
+    end_effectors: dict[str, EffectorRecord]
+    meta: dict[str, Any] = field(default_factory=dict)
+    package_version: str = ""
+    format_version: str = FORMAT_VERSION
+
+    @property
+    def num_frames(self) -> int:
+        return int(len(self.frames["cam_pose"])) if "cam_pose" in self.frames else 0
+
+    @property
+    def num_instances(self) -> int:
+        return int(len(self.instances["instance_id"]))
+
+
+def scene_filename(scene_id: int) -> str:
+    return f"scene_{int(scene_id):06d}.h5"
+
+
+def _put(group: h5py.Group, key: str, value: np.ndarray) -> None:
+    arr = np.asarray(value)
+    if arr.dtype.kind == "U":
+        width = max(1, int(max((len(s.encode()) for s in arr.ravel()), default=1)))
+        arr = np.char.encode(arr, "utf-8").astype(f"S{width}")
+    if key in IMAGE_KEYS and arr.ndim >= 3 and arr.shape[0] > 0:
+        group.create_dataset(key, data=arr, chunks=(1, *arr.shape[1:]), compression="lzf",
+                             shuffle=False)
+    else:
+        group.create_dataset(key, data=arr)
+
+
+def _put_all(group: h5py.Group, arrays: dict[str, np.ndarray]) -> None:
+    for key in sorted(arrays):
+        _put(group, key, arrays[key])
+
+
+def write_scene(path: str | Path, record: SceneRecord) -> Path:
+    """Write ``record`` to ``path`` atomically: a temp file in the same folder, ``complete``
+    set last, then ``os.replace``. A crash at any point leaves either the old file or none."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["format_version"] = record.format_version
+            f.attrs["package_version"] = record.package_version
+            f.attrs["scene_id"] = int(record.scene_id)
+            f.attrs["seed"] = int(record.seed)
+            f.attrs["config_hash"] = record.config_hash
+            f.attrs["library_fingerprint"] = record.library_fingerprint
+            f.attrs["meta"] = json.dumps(record.meta, sort_keys=True)
+            f.attrs["end_effectors"] = json.dumps(list(record.end_effectors))
+            f.attrs["complete"] = False
+            _put_all(f.create_group("scene"), record.instances)
+            _put_all(f.create_group("frames"), record.frames)
+            _put_all(f.create_group("cloud"), record.cloud)
+            ees = f.create_group("end_effectors")
+            for name, ee in record.end_effectors.items():
+                g = ees.create_group(name)
+                g.attrs["kind"] = ee.kind
+                g.attrs["num_candidates"] = len(ee)
+                _put_all(g.create_group("candidates"), ee.candidates)
+                _put_all(g.create_group("stages"), ee.stages)
+                _put(g, "label", np.asarray(ee.label, np.int8))
+                _put_all(g.create_group("dynamics"), ee.dynamics)
+                _put_all(g.create_group("dynamics_single"), ee.dynamics_single)
+                _put_all(g.create_group("extra"), ee.extra)
+            f.flush()
+            f.attrs["complete"] = True
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _get_all(group: h5py.Group) -> dict[str, np.ndarray]:
+    out = {}
+    for key, ds in group.items():
+        if not isinstance(ds, h5py.Dataset):
+            continue
+        arr = ds[()]
+        if isinstance(arr, np.ndarray) and arr.dtype.kind == "S":
+            arr = np.char.decode(arr, "utf-8")
+        out[key] = np.asarray(arr)
+    return out
+
+
+def read_scene(path: str | Path, frames: bool = True) -> SceneRecord:
+    """Read a scene file into a :class:`SceneRecord` (``frames=False`` skips the images and
+    keeps only the per-frame camera/light/box arrays). Raises ``ValueError`` for a file that is
+    not complete or has an unknown format version."""
+    with h5py.File(path, "r") as f:
+        if not bool(f.attrs.get("complete", False)):
+            raise ValueError(f"{path} is not complete (a killed or failed write)")
+        version = str(f.attrs.get("format_version", ""))
+        if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
+            raise ValueError(f"{path} has format version {version!r}; this reader reads "
+                             f"{FORMAT_VERSION}")
+        fr = f["frames"]
+        frame_arrays = _get_all(fr) if frames else {
+            k: np.asarray(v[()]) for k, v in fr.items() if k not in IMAGE_KEYS}
+        if not frames and "light_color" in frame_arrays:
+            frame_arrays["light_color"] = np.char.decode(frame_arrays["light_color"], "utf-8")
+        ees = {}
+        for name in json.loads(f.attrs["end_effectors"]):
+            g = f["end_effectors"][name]
+            ees[name] = EffectorRecord(
+                kind=str(g.attrs["kind"]), candidates=_get_all(g["candidates"]),
+                stages=_get_all(g["stages"]), label=np.asarray(g["label"][()]),
+                dynamics=_get_all(g["dynamics"]), dynamics_single=_get_all(g["dynamics_single"]),
+                extra=_get_all(g["extra"]),
+            )
+        return SceneRecord(
+            scene_id=int(f.attrs["scene_id"]), seed=int(f.attrs["seed"]),
+            config_hash=str(f.attrs["config_hash"]),
+            library_fingerprint=str(f.attrs["library_fingerprint"]),
+            instances=_get_all(f["scene"]), frames=frame_arrays, cloud=_get_all(f["cloud"]),
+            end_effectors=ees, meta=json.loads(f.attrs["meta"]),
+            package_version=str(f.attrs["package_version"]), format_version=version,
+        )
+
+
+def scene_file_status(path: str | Path, config_hash: str | None = None) -> str:
+    """``"missing"``, ``"incomplete"`` (unreadable, truncated or no ``complete`` flag),
+    ``"stale"`` (complete but another config hash / format major version) or ``"complete"``."""
+    path = Path(path)
+    if not path.exists():
+        return "missing"
+    try:
+        with h5py.File(path, "r") as f:
+            if not bool(f.attrs.get("complete", False)):
+                return "incomplete"
+            major = str(f.attrs.get("format_version", "")).split(".")[0]
+            if major != FORMAT_VERSION.split(".")[0]:
+                return "stale"
+            if config_hash is not None and str(f.attrs.get("config_hash")) != config_hash:
+                return "stale"
+    except (OSError, KeyError, ValueError):
+        return "incomplete"
+    return "complete"

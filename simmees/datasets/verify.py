@@ -1,0 +1,212 @@
+"""``simmees verify``: check a dataset folder against the format (docs/format.md).
+
+Pure h5py + numpy. Every scene file is opened and every dataset read in full (a truncated file
+fails there), then checked for schema (required datasets), dtypes, shapes consistent with its
+K instances / F frames / M candidates, NaN / inf values, verdict values in {-1, 0, 1}, label
+consistency, and agreement with the manifest (config hash, library, end effectors, counts).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from simmees.datasets.format import FORMAT_VERSION, scene_filename
+from simmees.datasets.manifest import read_manifest, split_ids
+
+__all__ = ["VerifyReport", "verify_dataset", "verify_scene_file"]
+
+#: dataset -> (dtype, shape with symbols K instances, F frames, H, W, N cloud points)
+SCENE_SCHEMA: dict[str, tuple[str, tuple]] = {
+    "scene/instance_id": ("int32", ("K",)), "scene/object_id": ("int32", ("K",)),
+    "scene/name": ("S", ("K",)), "scene/category": ("S", ("K",)),
+    "scene/category_id": ("uint16", ("K",)), "scene/level": ("int8", ("K",)),
+    "scene/scale": ("float64", ("K",)), "scene/mass": ("float64", ("K",)),
+    "scene/friction": ("float64", ("K",)), "scene/pose": ("float64", ("K", 4, 4)),
+    "frames/rgb": ("uint8", ("F", "H", "W", 3)), "frames/depth": ("float32", ("F", "H", "W")),
+    "frames/instance_mask": ("uint16", ("F", "H", "W")),
+    "frames/semantic_mask": ("uint16", ("F", "H", "W")),
+    "frames/K": ("float64", ("F", 3, 3)), "frames/cam_pose": ("float64", ("F", 4, 4)),
+    "frames/viewpoint": ("float64", ("F", 3)), "frames/light_position": ("float64", ("F", 3)),
+    "frames/light_radius": ("float64", ("F",)), "frames/light_intensity": ("float64", ("F",)),
+    "frames/light_temperature": ("float64", ("F",)), "frames/light_rgb": ("float64", ("F", 3)),
+    "frames/light_color": ("S", ("F",)), "frames/boxes_2d": ("int32", ("F", "K", 4)),
+    "frames/visible_pixels": ("int32", ("F", "K")), "frames/box3d_center": ("float64", ("K", 3)),
+    "frames/box3d_extents": ("float64", ("K", 3)),
+    "frames/box3d_rotation": ("float64", ("K", 3, 3)),
+    "frames/instance_ids": ("int32", ("K",)), "frames/semantic_ids": ("uint16", ("K",)),
+    "cloud/points": ("float32", ("N", 3)), "cloud/normals": ("float32", ("N", 3)),
+    "cloud/instance_ids": ("int32", ("N",)),
+}
+#: per end effector, relative to end_effectors/<name>/ (M candidates)
+EE_SCHEMA: dict[str, tuple[str, tuple]] = {
+    "candidates/poses": ("float64", ("M", 4, 4)), "candidates/widths": ("float64", ("M",)),
+    "candidates/depths": ("float64", ("M",)), "candidates/instance_ids": ("int32", ("M",)),
+    "candidates/points": ("float64", ("M", 3)), "candidates/normals": ("float64", ("M", 3)),
+    "label": ("int8", ("M",)), "stages/dynamics": ("int8", ("M",)),
+    "dynamics/reason": ("S", ("M",)), "dynamics/lift": ("float64", ("M",)),
+}
+METHOD_STAGES = {"parallel_jaw": ("collision", "closing_region"), "suction": ("approach", "seal")}
+ABLATION_STAGES = {"parallel_jaw": ("collision_primitive",), "suction": ("seal_dexnet",)}
+
+
+@dataclass
+class VerifyReport:
+    scenes_ok: int = 0
+    scenes_checked: int = 0
+    problems: list[str] = field(default_factory=list)
+    candidates: dict[str, int] = field(default_factory=dict)
+    positives: dict[str, int] = field(default_factory=dict)
+    frames: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def _check(ds: h5py.Dataset, path: str, dtype: str, shape: tuple, dims: dict, out: list) -> None:
+    arr = ds[()]
+    if dtype == "S":
+        if ds.dtype.kind != "S":
+            out.append(f"{path}: dtype {ds.dtype}, expected bytes")
+    elif ds.dtype != np.dtype(dtype):
+        out.append(f"{path}: dtype {ds.dtype}, expected {dtype}")
+    if len(ds.shape) != len(shape):
+        out.append(f"{path}: shape {ds.shape}, expected {shape}")
+        return
+    for got, want in zip(ds.shape, shape, strict=True):
+        if isinstance(want, str):
+            want = dims.setdefault(want, got)
+        if got != want:
+            out.append(f"{path}: shape {ds.shape}, expected {shape} with {dims}")
+            return
+    if ds.dtype.kind == "f" and path.split("/")[-1] != "lift" and not np.isfinite(arr).all():
+        out.append(f"{path}: {int((~np.isfinite(arr)).sum())} NaN/inf values")
+
+
+def _check_effector(g: h5py.Group, name: str, ablations: bool, out: list) -> tuple[int, int]:
+    kind = str(g.attrs.get("kind", ""))
+    if kind not in METHOD_STAGES:
+        out.append(f"{name}: unknown kind {kind!r}")
+        return 0, 0
+    dims: dict = {}
+    schema = dict(EE_SCHEMA)
+    for s in METHOD_STAGES[kind] + (ABLATION_STAGES[kind] if ablations else ()):
+        schema[f"stages/{s}"] = ("int8", ("M",))
+    if ablations:
+        schema.update({"stages/dynamics_single": ("int8", ("M",)),
+                       "dynamics_single/reason": ("S", ("M",)),
+                       "dynamics_single/lift": ("float64", ("M",))})
+    for key, (dtype, shape) in schema.items():
+        if key not in g:
+            out.append(f"{name}/{key}: missing")
+        else:
+            _check(g[key], f"{name}/{key}", dtype, shape, dims, out)
+    if out:
+        return 0, 0
+    for s, ds in g["stages"].items():
+        v = ds[()]
+        if not np.isin(v, (-1, 0, 1)).all():
+            out.append(f"{name}/stages/{s}: values outside {{-1, 0, 1}}")
+    st = {k: v[()] for k, v in g["stages"].items()}
+    passed = np.logical_and.reduce([st[s] == 1 for s in METHOD_STAGES[kind]])
+    if np.any(passed & (st["dynamics"] == -1)):
+        out.append(f"{name}: {int((passed & (st['dynamics'] == -1)).sum())} analytic passes "
+                   "without a dynamics verdict")
+    label = g["label"][()]
+    if not np.array_equal(label == 1, passed & (st["dynamics"] == 1)):
+        out.append(f"{name}/label: disagrees with the stages (method stages and dynamics)")
+    lift = g["dynamics/lift"][()]
+    if not np.array_equal(np.isnan(lift), st["dynamics"] == -1):
+        out.append(f"{name}/dynamics/lift: NaN must mark exactly the trials not run")
+    ids = g["candidates/instance_ids"][()]
+    if len(ids) and ids.min() < 1:
+        out.append(f"{name}/candidates/instance_ids: ids below 1 (0 is the ground)")
+    return len(label), int(label.sum())
+
+
+def verify_scene_file(
+    path: str | Path, manifest: dict | None = None
+) -> tuple[list[str], dict[str, tuple[int, int]], int]:
+    """Problems found in one scene file (empty = fine), per end effector (candidates,
+    positives), and its frame count."""
+    path = Path(path)
+    problems: list[str] = []
+    counts: dict[str, tuple[int, int]] = {}
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        return [f"{path.name}: cannot be opened as HDF5 (truncated?): {exc}"], counts, 0
+    with f:
+        if not bool(f.attrs.get("complete", False)):
+            return [f"{path.name}: not complete (a killed or failed write)"], counts, 0
+        if str(f.attrs.get("format_version", "")).split(".")[0] != FORMAT_VERSION.split(".")[0]:
+            problems.append(f"{path.name}: format version {f.attrs.get('format_version')!r}")
+        dims: dict = {}
+        try:
+            for key, (dtype, shape) in SCENE_SCHEMA.items():
+                if key not in f:
+                    problems.append(f"{path.name}: {key} missing")
+                else:
+                    _check(f[key], f"{path.name}: {key}", dtype, shape, dims, problems)
+            k = dims.get("K", 0)
+            if "scene/instance_id" in f and not np.array_equal(
+                    f["scene/instance_id"][()], np.arange(1, k + 1)):
+                problems.append(f"{path.name}: instance ids are not 1..K")
+            if manifest is not None:
+                for attr in ("config_hash", "library_fingerprint"):
+                    if str(f.attrs.get(attr)) != str(manifest.get(attr)):
+                        problems.append(f"{path.name}: {attr} {f.attrs.get(attr)} differs "
+                                        f"from the manifest's {manifest.get(attr)}")
+            ees = list(manifest["end_effectors"]) if manifest else list(f["end_effectors"])
+            ablations = bool(manifest.get("ablations")) if manifest else False
+            for name in ees:
+                if f"end_effectors/{name}" not in f:
+                    problems.append(f"{path.name}: end effector {name} missing")
+                    continue
+                sub: list[str] = []
+                counts[name] = _check_effector(f["end_effectors"][name], name, ablations, sub)
+                problems += [f"{path.name}: {p}" for p in sub]
+        except (OSError, KeyError, ValueError) as exc:  # truncated chunks, broken groups
+            problems.append(f"{path.name}: unreadable ({type(exc).__name__}: {exc})")
+        return problems, counts, int(dims.get("F", 0))
+
+
+def verify_dataset(root: str | Path) -> VerifyReport:
+    """Check a dataset folder (manifest, splits, every scene); see :class:`VerifyReport`."""
+    root = Path(root)
+    rep = VerifyReport()
+    try:
+        manifest = read_manifest(root)
+    except (OSError, ValueError) as exc:
+        rep.problems.append(f"manifest: {exc}")
+        return rep
+    n = int(manifest.get("num_scenes", 0))
+    for name, ids in split_ids(n).items():
+        p = root / "splits" / f"{name}.txt"
+        if not p.exists() or [int(x) for x in p.read_text().split()] != ids:
+            rep.problems.append(f"splits/{name}.txt missing or not the expected scene ids")
+    for sid in range(n):
+        entry = manifest.get("scenes", {}).get(str(sid), {})
+        path = root / "scenes" / scene_filename(sid)
+        rep.scenes_checked += 1
+        if not path.exists():
+            rep.problems.append(f"{path.name}: missing (manifest status "
+                                f"{entry.get('status', 'absent')})")
+            continue
+        problems, counts, frames = verify_scene_file(path, manifest)
+        if entry.get("status") != "complete":
+            problems.append(f"{path.name}: manifest status is {entry.get('status')!r}")
+        for ee, (m, pos) in counts.items():
+            if entry.get("candidates", {}).get(ee) not in (None, m) or \
+                    entry.get("positives", {}).get(ee) not in (None, pos):
+                problems.append(f"{path.name}: {ee} counts {m}/{pos} differ from the manifest")
+            rep.candidates[ee] = rep.candidates.get(ee, 0) + m
+            rep.positives[ee] = rep.positives.get(ee, 0) + pos
+        rep.frames += frames
+        rep.problems += problems
+        rep.scenes_ok += not problems
+    return rep

@@ -1,0 +1,65 @@
+"""The command line: summaries, resuming, and one-line errors for bad input."""
+
+import json
+
+import trimesh
+
+from simmees.cli import main
+
+
+def test_config_prints_and_saves(tmp_path, capsys):
+    assert main(["config", "--preset", "paper"]) == 0
+    assert "frames_per_scene = 800" in capsys.readouterr().out
+    out = tmp_path / "paper.yaml"
+    assert main(["config", "--preset", "demo", "--save", str(out)]) == 0
+    assert out.exists()
+
+
+def test_scenes_write_resume_and_refuse_another_config(tmp_path, capsys):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text("[scene]\nmin_objects = 1\nmax_objects = 2\n")
+    out = tmp_path / "data"
+    args = ["-q", "scenes", "--out", str(out), "--config", str(cfg), "--scenes", "2"]
+    assert main(args) == 0
+    files = sorted((out / "scenes").glob("scene_*.json"))
+    assert [f.name for f in files] == ["scene_000000.json", "scene_000001.json"]
+    first = json.loads(files[0].read_text())
+    assert first["scene_id"] == 0 and 1 <= len(first["instances"]) + len(first["removed"]) <= 2
+    assert "2 scenes" in capsys.readouterr().out
+
+    mtimes = [f.stat().st_mtime_ns for f in files]
+    assert main(args) == 0  # resumed: nothing regenerated
+    assert "(2 already done)" in capsys.readouterr().out
+    assert [f.stat().st_mtime_ns for f in files] == mtimes
+    assert not list((out / "scenes").glob("*.tmp*"))
+
+    cfg.write_text("[scene]\nmin_objects = 1\nmax_objects = 3\n")
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "another config" in err and "--force" in err
+    assert [f.stat().st_mtime_ns for f in files] == mtimes  # nothing lost
+
+
+def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
+    assert main(["scenes", "--out", str(tmp_path / "x"), "--scenes", "-1"]) == 2
+    assert "--scenes must be a positive number" in capsys.readouterr().err
+    assert main(["scenes", "--out", str(tmp_path / "x"), "--config", str(tmp_path / "no.toml")]) == 2
+    assert "cannot read config file" in capsys.readouterr().err
+    assert main(["scenes", "--out", str(tmp_path / "x"), "--preset", "huge"]) == 2
+    assert "valid presets" in capsys.readouterr().err
+
+
+def test_objects_import_and_list(tmp_path, capsys):
+    src = tmp_path / "meshes" / "widgets"
+    src.mkdir(parents=True)
+    trimesh.creation.box((0.05, 0.04, 0.03)).export(src / "block.stl")
+    trimesh.creation.icosphere(radius=0.03).export(src / "ball.obj")
+    (src / "broken.ply").write_text("not a mesh")
+    dst = tmp_path / "library"
+    assert main(["objects", "import", str(tmp_path / "meshes"), str(dst)]) == 0
+    out = capsys.readouterr().out
+    assert "imported 2 meshes" in out and "broken.ply" in out
+    assert main(["objects", "list", "--library", str(dst)]) == 0
+    listing = capsys.readouterr().out
+    assert "block" in listing and "ball" in listing
+    assert main(["objects", "import", str(tmp_path / "nowhere"), str(dst)]) == 2
