@@ -11,9 +11,10 @@ primitives. Workers are spawned processes, each with its own pybullet client. Ro
   shadow rays: the earlier numpy-shaded path, minus its rasterised ground), measured in the same
   run, so ``x ref`` ratios are comparable on a loaded machine.
 
-``frames/s`` is frames over the slowest worker's render wall time; ``cpu ms/frame`` is each
-worker's process CPU time (all its threads) per frame, averaged over workers: the figure to read
-when other jobs share the cores. Prints figures only.
+``frames/s`` is frames over the slowest worker's ``render_frames`` wall time (per-scene setup
+included: world build, 3D boxes); ``loop only`` leaves the per-scene setup out; ``cpu ms/frame``
+is the workers' process CPU time (all threads) per frame: the figure to read when other jobs
+share the cores. Prints figures only.
 """
 
 from __future__ import annotations
@@ -44,9 +45,9 @@ def _scene():
         return (*hand_scene(20, seed=0), "hand-placed primitives")
 
 
-def _work(args: tuple[str, int, int, str, int]) -> tuple[str, int, float, float]:
+def _work(args: tuple[str, int, int, str, int]) -> tuple[str, int, float, float, float]:
     """One worker: (renderer, frames, seed, shading, shadow_samples) -> (renderer used, frames,
-    render wall s, render CPU s)."""
+    ``render_frames`` wall s, its CPU s, wall s of its frame loop alone (no per-scene setup))."""
     renderer, n, seed, shading, shadows = args
     import numpy as np
 
@@ -60,7 +61,7 @@ def _work(args: tuple[str, int, int, str, int]) -> tuple[str, int, float, float]
     render_frames(scene, lib, cfg, np.random.default_rng(seed), num_frames=1, **kw)  # warm-up
     t, c = time.perf_counter(), time.process_time()
     f = render_frames(scene, lib, cfg, np.random.default_rng(seed), num_frames=n, **kw)
-    return f.renderer, n, time.perf_counter() - t, time.process_time() - c
+    return f.renderer, n, time.perf_counter() - t, time.process_time() - c, f.timings["render_s"]
 
 
 def _run(ctx, renderer: str, workers: int, frames: int, shading: str, shadows: int):
@@ -72,7 +73,8 @@ def _run(ctx, renderer: str, workers: int, frames: int, shading: str, shadows: i
     total = sum(r[1] for r in res)
     fps = total / max(r[2] for r in res)
     cpu_ms = 1e3 * sum(r[3] for r in res) / total
-    return got, total, fps, cpu_ms, wall
+    loop_fps = total / max(r[4] for r in res)
+    return got, total, fps, cpu_ms, wall, loop_fps
 
 
 def main() -> None:
@@ -85,25 +87,22 @@ def main() -> None:
     log.info("scene: 20 objects (%s), 640x480, rho in [0.5, 1.5] m, %d frames per worker",
              kind, a.frames)
     ctx = mp.get_context("spawn")
-    rows = []
+    rows = [] if a.no_reference else [("egl", 1, "exact", 2), ("tiny", 1, "exact", 2)]
     for renderer in ("egl", "tiny"):
         for workers in (1, 2):
             rows.append((renderer, workers, "fast", 0))
     rows += [("egl", 1, "fast", 1), ("egl", 1, "fast", 2)]
-    if not a.no_reference:
-        rows += [("egl", 1, "exact", 2), ("tiny", 1, "exact", 2)]
     results = {}
     for renderer, workers, shading, shadows in rows:
-        results[(renderer, workers, shading, shadows)] = _run(
+        got, total, fps, cpu, wall, loop = results[(renderer, workers, shading, shadows)] = _run(
             ctx, renderer, workers, a.frames, shading, shadows)
-    for (renderer, workers, shading, shadows), (got, total, fps, cpu, wall) in results.items():
         label = ("reference" if shading == "exact" else
                  "fast" if shadows == 0 else f"fast+shadows {shadows}")
         ref = results.get((renderer, 1, "exact", 2))
-        ratio = f"  x ref {fps / ref[2]:5.1f} (cpu {ref[3] / cpu:4.1f})" if ref else ""
-        log.info("%-5s (got %s) %-16s workers=%d: %6.1f frames/s, %6.1f cpu ms/frame "
-                 "(%d frames, %.1f s wall incl. start-up)%s",
-                 renderer, got, label, workers, fps, cpu, total, wall, ratio)
+        ratio = f"  x ref {fps / ref[2]:4.1f} (cpu {ref[3] / cpu:4.1f})" if ref else ""
+        log.info("%-4s (got %s) %-15s workers=%d: %5.1f frames/s (loop only %5.1f), %5.1f cpu "
+                 "ms/frame (%d frames, %.1f s wall incl. start-up)%s",
+                 renderer, got, label, workers, fps, loop, cpu, total, wall, ratio)
 
 
 if __name__ == "__main__":

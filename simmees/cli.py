@@ -1,7 +1,9 @@
 """``simmees <verb>``: the command-line interface.
 
-Verbs so far: ``demo``, ``scenes`` (drop and settle scenes), ``objects`` (list / import),
-``config`` (show / save a preset). Library code logs; this module prints the summaries.
+Verbs so far: ``demo`` (generate the demo dataset), ``generate`` (the full pipeline into an HDF5
+dataset folder), ``verify``, ``stats``, ``scenes`` (drop and settle scenes only), ``objects``
+(list / import), ``config`` (show / save a preset), and evaluation: ``check-submission``,
+``evaluate``, ``baseline``, ``leaderboard``. Library code logs; this module prints.
 """
 
 from __future__ import annotations
@@ -128,12 +130,182 @@ def _print_scene_summary(scenes, skipped: int, seconds: float, out: Path) -> Non
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on the built-in objects with the demo preset."""
+    """The full pipeline on the built-in objects with the demo preset (all four end effectors,
+    ablations on), then its statistics."""
     args.preset = "demo"
     args.config = None
     args.seed = None
     args.scenes = None
-    return cmd_scenes(args)
+    args.frames = None
+    args.end_effectors = None
+    args.ablations = True
+    rc = cmd_generate(args)
+    if rc == 0:
+        from simmees.datasets.stats import collect_stats, format_table
+
+        print(format_table(collect_stats(args.out)))
+        rc = _demo_leaderboard(args)
+    return rc
+
+
+def _demo_leaderboard(args: argparse.Namespace) -> int:
+    """The demo's last step: the heuristic and random baselines on the test split, evaluated."""
+    from simmees.eval.baselines import write_baseline
+    from simmees.eval.evaluate import evaluate
+    from simmees.eval.leaderboard import render
+
+    out = Path(args.out)
+    results = []
+    for name in ("heuristic", "random"):
+        pred = out / "baselines" / name
+        write_baseline(name, out, pred, split="test")
+        results.append(evaluate(pred, out, split="test", out=out / "results" / f"{name}.json",
+                                workers=args.workers or os.cpu_count() or 1, method=name,
+                                progress=not args.quiet))
+    print(render(results, "md"))
+    return 0
+
+
+def cmd_check_submission(args: argparse.Namespace) -> int:
+    from simmees.eval.submission import check_submission
+
+    if not (Path(args.data) / "manifest.json").exists():
+        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    rep = check_submission(args.pred, args.data)
+    for p in rep.problems:
+        print(f"PROBLEM {p}")
+    files = ", ".join(f"{n} {rep.files[n]} files / {rep.rows[n]} rows" for n in rep.files)
+    print(f"{args.pred}: {files or 'no files'}; {len(rep.problems)} problem(s)")
+    return 0 if rep.ok else 1
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from simmees.eval.evaluate import evaluate
+    from simmees.eval.leaderboard import render
+    from simmees.eval.submission import SubmissionError
+
+    if not (Path(args.data) / "manifest.json").exists():
+        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    selection = json.loads(Path(args.selection).read_text()) if args.selection else None
+    ees = [e.strip() for e in args.end_effectors.split(",")] if args.end_effectors else None
+    try:
+        res = evaluate(args.pred, args.data, split=args.split, out=args.out,
+                       workers=args.workers or os.cpu_count() or 1, end_effectors=ees,
+                       method=args.method, selection=selection, progress=not args.quiet,
+                       max_frames=args.max_frames)
+    except (SubmissionError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    print(render([res], "md"))
+    print(f"{res['frames_evaluated']} frames in {res['seconds']:.1f} s; wrote {args.out}")
+    return 0
+
+
+def cmd_baseline(args: argparse.Namespace) -> int:
+    from simmees.eval.baselines import write_baseline
+
+    if not (Path(args.data) / "manifest.json").exists():
+        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    ees = [e.strip() for e in args.end_effectors.split(",")] if args.end_effectors else None
+    try:
+        counts = write_baseline(args.name, args.data, args.out, split=args.split,
+                                end_effectors=ees, seed=args.seed)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(f"baseline {args.name}: " + ", ".join(f"{k} {v} rows" for k, v in counts.items())
+          + f" in {args.out}")
+    return 0
+
+
+def cmd_leaderboard(args: argparse.Namespace) -> int:
+    from simmees.eval.leaderboard import load_results, render
+
+    try:
+        text = render(load_results(args.results), args.format)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
+def _generate_cfg(args: argparse.Namespace):
+    from simmees.generation.driver import validate_config
+
+    cfg = _load_cfg(args)
+    if getattr(args, "frames", None) is not None:
+        if args.frames < 0:
+            raise CliError(f"--frames must be >= 0, got {args.frames}")
+        cfg.frames.frames_per_scene = args.frames
+    if getattr(args, "end_effectors", None):
+        cfg.end_effectors = [e.strip() for e in args.end_effectors.split(",") if e.strip()]
+    if getattr(args, "ablations", False):
+        cfg.ablations = True
+    validate_config(cfg)
+    return cfg
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Generate (or resume) a dataset: one HDF5 file per scene, manifest, splits."""
+    from simmees.generation.driver import generate
+
+    cfg = _generate_cfg(args)
+    s = generate(cfg, args.out, workers=args.workers, force=args.force,
+                 progress=not args.quiet)
+    print(f"{s.scenes} scenes in {s.out} ({s.generated} generated, {s.skipped} already done, "
+          f"{len(s.failed)} failed), {s.frames} frames, {s.seconds:.1f} s")
+    if s.scene_seconds:
+        print(f"  {sum(s.scene_seconds) / len(s.scene_seconds):.1f} s of compute per generated "
+              "scene")
+    for name in cfg.end_effectors:
+        print(f"  {name:<14} {s.candidates.get(name, 0):>8} candidates "
+              f"{s.positives.get(name, 0):>7} positives")
+    for sid, err in sorted(s.failed.items()):
+        print(f"  scene {sid} failed: {err}", file=sys.stderr)
+    return 1 if s.failed else 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from simmees.datasets.verify import verify_dataset
+
+    if not Path(args.dir).is_dir():
+        raise CliError(f"{args.dir} is not a dataset folder")
+    rep = verify_dataset(args.dir)
+    for p in rep.problems:
+        print(f"PROBLEM {p}")
+    labels = ", ".join(f"{n} {rep.positives[n]}/{rep.candidates[n]}" for n in rep.candidates)
+    print(f"{rep.scenes_ok}/{rep.scenes_checked} scenes OK, {rep.frames} frames; positives/"
+          f"candidates: {labels or 'none'}; {len(rep.problems)} problem(s)")
+    return 0 if rep.ok and rep.scenes_checked else 1
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    from simmees.datasets.stats import collect_stats, format_table, plot_distributions
+
+    if not (Path(args.dir) / "manifest.json").exists():
+        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    stats = collect_stats(args.dir)
+    print(format_table(stats))
+    if args.plot:
+        print(f"wrote {plot_distributions(stats, args.plot)}")
+    return 0
+
+
+def cmd_splits(args: argparse.Namespace) -> int:
+    """(Re)write DIR/splits/ by a scheme (simmees.datasets.splits)."""
+    from simmees.datasets.splits import make_splits
+
+    if not (Path(args.dir) / "manifest.json").exists():
+        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    try:
+        rec = make_splits(args.dir, scheme=args.scheme, seed=args.seed)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(f"splits of {args.dir} ({rec['scheme']}, seed {rec['seed']}): "
+          + ", ".join(f"{k} {n}" for k, n in rec["counts"].items()))
+    return 0
 
 
 def cmd_objects(args: argparse.Namespace) -> int:
@@ -199,10 +371,39 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", required=True, help="output folder")
             p.add_argument("--force", action="store_true", help="overwrite a different config")
 
-    p = sub.add_parser("demo", help="settle a few demo scenes with the built-in objects")
+    def generate_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--workers", type=int, help="worker processes (default: the CPU cores)")
+
+    p = sub.add_parser("demo", help="generate, verify-ready, the demo dataset and print stats")
     p.add_argument("--out", default="demo_data")
     p.add_argument("--force", action="store_true")
+    generate_options(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("generate", help="generate a dataset (resumable): HDF5 per scene")
+    run_options(p)
+    generate_options(p)
+    p.add_argument("--frames", type=int, help="frames per scene")
+    p.add_argument("--end-effectors", help="comma-separated, e.g. fetch,suction_15mm")
+    p.add_argument("--ablations", action="store_true",
+                   help="also the Dex-Net seal, primitive gripper and single-object dynamics")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("verify", help="check a dataset folder; non-zero exit on problems")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_verify)
+
+    p = sub.add_parser("stats", help="per-stage pass rates (Table II), levels, Fig. 4 plot")
+    p.add_argument("dir")
+    p.add_argument("--plot", help="write the mass / difficulty distributions to this PNG")
+    p.set_defaults(func=cmd_stats)
+
+    p = sub.add_parser("splits", help="write train/val/test_seen/test_similar/test_novel splits")
+    p.add_argument("dir")
+    p.add_argument("--scheme", default="objects", choices=("objects", "range"),
+                   help="objects: by object identity (default); range: contiguous train/val/test")
+    p.add_argument("--seed", type=int, default=0, help="seed of the split (default 0)")
+    p.set_defaults(func=cmd_splits)
 
     p = sub.add_parser("scenes", help="drop and settle cluttered scenes")
     run_options(p)
@@ -221,6 +422,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="multiply coordinates by this (0.001 for millimetre files)")
     p.set_defaults(func=cmd_objects)
 
+    p = sub.add_parser("check-submission", help="validate a prediction folder against a dataset")
+    p.add_argument("pred")
+    p.add_argument("--data", required=True, help="dataset folder")
+    p.set_defaults(func=cmd_check_submission)
+
+    p = sub.add_parser("evaluate", help="re-simulate a submission's grasps; results JSON")
+    p.add_argument("pred")
+    p.add_argument("--data", required=True, help="dataset folder")
+    p.add_argument("--split", default="test", help="split name or 'all' (default test)")
+    p.add_argument("--out", required=True, help="results JSON (resumable: <out>.frames.jsonl)")
+    p.add_argument("--method", help="name on the leaderboard (default: the folder name)")
+    p.add_argument("--end-effectors", help="comma-separated subset")
+    p.add_argument("--selection", help="JSON {\"<scene>/<frame>\": end_effector} for the "
+                   "modular system (default: highest best score)")
+    p.add_argument("--max-frames", type=int, help="only the split's first frames")
+    generate_options(p)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("baseline", help="write a baseline's predictions as a submission")
+    p.add_argument("name", help="random, heuristic or oracle")
+    p.add_argument("--data", required=True, help="dataset folder")
+    p.add_argument("--out", required=True, help="submission folder")
+    p.add_argument("--split", default="test", help="split name or 'all' (default test)")
+    p.add_argument("--end-effectors", help="comma-separated subset")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_baseline)
+
+    p = sub.add_parser("leaderboard", help="results JSONs -> one table (md, csv, html)")
+    p.add_argument("results", nargs="+")
+    p.add_argument("--format", default="md", choices=("md", "csv", "html"))
+    p.add_argument("--out", help="write to this file instead of printing")
+    p.set_defaults(func=cmd_leaderboard)
+
     p = sub.add_parser("config", help="print or save a preset's full config")
     run_options(p, out_required=False)
     p.add_argument("--save", help="write to this .toml/.yaml/.json instead of printing")
@@ -230,6 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from simmees.config import ConfigError
+    from simmees.generation.driver import GenerateError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -239,7 +474,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         return int(args.func(args) or 0)
-    except (CliError, ConfigError) as exc:
+    except (CliError, ConfigError, GenerateError) as exc:
         print(f"simmees {args.verb}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -230,6 +230,14 @@ class DynamicsConfig:
     contact_depth: int = 2
     #: fast path: an object that moved more than this (m) during the warm-up is never frozen
     unsettled_distance: float = 0.002
+    #: fast path: the approach skips the free space in front of the gripper, starting this far
+    #: (m) from the nearest body
+    approach_clearance: float = 0.01
+    #: fast path: drop and freeze checks every this many steps during lift / shake / move
+    check_interval: int = 4
+    #: fast path: also freeze, mid-trial, objects left clear of the lifted target (experimental:
+    #: makes results depend on the order of candidates; see docs/dynamics.md)
+    freeze_when_clear: bool = False
 
 
 @dataclass
@@ -257,14 +265,16 @@ def _paper() -> Config:
 
 
 def _demo() -> Config:
-    cfg = Config(num_scenes=3)
-    cfg.scene.max_objects = 8
+    # sized for `simmees demo` (all four end effectors, ablations on) to finish in a few
+    # minutes on 2 cores: dynamics trials (~0.4 s each) dominate, so few candidates per object
+    cfg = Config(num_scenes=4)
+    cfg.scene.max_objects = 6
     cfg.frames.frames_per_scene = 4
     # The paper's rho goes to 10 m, where a 640x480 frame sees the pile as a few pixels; the
     # demo keeps the camera within 1.5 m so its few frames show usable point clouds.
     cfg.frames.viewpoint.rho_range = (0.5, 1.5)
     cfg.candidates.suction_points_per_object = 20
-    cfg.candidates.grasp_points_per_object = 20
+    cfg.candidates.grasp_points_per_object = 6
     cfg.candidates.grasp_rotations = 4
     cfg.candidates.grasp_standoffs = 2
     return cfg

@@ -146,6 +146,32 @@ def test_trials_independent_of_candidate_order():
         np.testing.assert_array_equal(a.lift[1:2], one.lift)
 
 
+def test_results_independent_of_order_with_freezing():
+    """Trials on different targets freeze different objects; a frozen object's mass restore
+    re-inserts it into Bullet's collision world. The same candidates in two orders must give
+    identical per-candidate results (lift and slip bit for bit)."""
+    spread = []
+    for k, x in enumerate((0.0, 0.3, 0.6, 0.9)):
+        inst = _inst(k + 1, 0, 0.3, 0.6, BOX[2] / 2)
+        inst.pose[0, 3] = x
+        spread.append(inst)
+    scene = _scene(*spread)
+    poses, ids = [], []
+    for k, x in enumerate((0.0, 0.3, 0.6, 0.9)):
+        for tilt in (0.0, 6.0):
+            T = _tilted(_top_down(BOX[2] - 0.02), tilt)
+            T[0, 3] = x
+            poses.append(T)
+            ids.append(k + 1)
+    poses, ids = np.stack(poses), np.array(ids)
+    order = np.array([5, 0, 7, 2, 6, 1, 4, 3])
+    a = simulate_grasps(scene, LIB, "fetch", poses, target_ids=ids)
+    b = simulate_grasps(scene, LIB, "fetch", poses[order], target_ids=ids[order])
+    assert a.frozen.max() > 0
+    for key in ("success", "reason", "lift", "slip", "contacts", "steps", "frozen"):
+        np.testing.assert_array_equal(getattr(a, key)[order], getattr(b, key), err_msg=key)
+
+
 _CHILD = """
 import json, sys
 sys.path.insert(0, {tests!r})

@@ -305,3 +305,18 @@ def test_frame_is_independent_of_render_order_and_of_with_normals():
     again = fr.render(*b, with_normals=True)
     for key in ("rgb", "depth", "instance_mask", "semantic_mask"):
         assert np.array_equal(first[key], again[key]), key
+
+
+def test_cached_scene_boxes_match_per_mesh_obbs_at_any_scale():
+    import dataclasses
+
+    from simmees.generation.frames import oriented_box, scene_boxes_3d
+
+    scene, lib = hand_scene(5, seed=6)
+    scene.instances = [dataclasses.replace(i, scale=1.0 + 0.1 * i.instance_id)
+                       for i in scene.instances]
+    centre, extents, rot = scene_boxes_3d(scene, lib)
+    for k, mesh in enumerate(scene.instance_meshes(lib)):
+        assert np.allclose(rot[k].T @ rot[k], np.eye(3), atol=1e-9)
+        assert (np.abs((mesh.vertices - centre[k]) @ rot[k]) <= extents[k] / 2 + 1e-9).all()
+        assert np.prod(extents[k]) <= (1 + 1e-6) * np.prod(oriented_box(mesh)[1])

@@ -128,3 +128,23 @@ def test_import_objects_scale_and_filename_categories(tmp_path):
     lib = ObjectLibrary.from_folder(tmp_path / "dst", category_from="filename")
     assert lib.categories == ["mug"]
     assert lib[0].mesh.extents.max() == pytest.approx(0.05)
+
+
+def test_cold_parallel_build_works_from_a_script_without_main_guard(tmp_path):
+    """A spawn pool would re-import an unguarded __main__ and crash (found in a user script)."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "user_script.py"
+    script.write_text(
+        "from simmees.assets import library as L\n"
+        "meta = L.builtin_metadata(L.builtin_recipes()[:6], workers=2)\n"
+        "print(len(meta))\n"
+    )
+    env = dict(os.environ, SIMMEES_CACHE=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "6"
+    assert "bootstrapping phase" not in out.stderr

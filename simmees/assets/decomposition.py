@@ -34,9 +34,9 @@ CONVEX_RATIO = 0.99
 #: the true surface (p95). pybullet's bundled V-HACD 2 ignores its resolution setting and takes
 #: 10-110 s on thin or ring-shaped objects, so it is not used.
 VHACD_PARAMS: dict[str, float | int | bool | str] = {
-    "maxConvexHulls": 64,
+    "maxConvexHulls": 16,
     "resolution": 20_000,
-    "minimumVolumePercentErrorAllowed": 1.0,
+    "minimumVolumePercentErrorAllowed": 2.0,
     "maxRecursionDepth": 10,
     # shrink-wrapping pulls the pieces inside thin plates and gears (half their volume lost)
     "shrinkWrap": False,

@@ -314,6 +314,10 @@ def _metadata_key(recipes: Sequence[ObjectRecipe]) -> str:
     return h.hexdigest()[:16]
 
 
+#: set in the helper interpreter that builds the metadata cache (it may use a process pool)
+_IN_BUILDER = False
+
+
 def builtin_metadata(recipes: Sequence[ObjectRecipe], workers: int | None = None) -> dict:
     """``{name: recipe_metadata(...)}`` for ``recipes``, read from or written to the JSON cache
     ``cache_dir()/library/builtin-<key>.json`` (key: recipes + package versions).  A cold build
@@ -327,6 +331,23 @@ def builtin_metadata(recipes: Sequence[ObjectRecipe], workers: int | None = None
     t0 = time.perf_counter()
     if workers is None:
         workers = int(os.environ.get("SIMMEES_WORKERS", 0)) or min(8, os.cpu_count() or 1)
+    if workers > 1 and not _IN_BUILDER:
+        # A spawn pool re-imports the caller's __main__, which breaks scripts and notebooks
+        # without an ``if __name__ == "__main__"`` guard: build in a fresh interpreter instead.
+        import subprocess
+        import sys
+
+        code = (
+            "import json, sys; import simmees.assets.library as L; L._IN_BUILDER = True; "
+            "names = json.load(sys.stdin); rs = {r.name: r for r in L.builtin_recipes()}; "
+            f"L.builtin_metadata([rs[n] for n in names], workers={workers})"
+        )
+        done = subprocess.run([sys.executable, "-c", code], check=False, text=True,
+                              input=json.dumps([r.name for r in recipes]))
+        if done.returncode == 0 and path.is_file():
+            return json.loads(path.read_text())
+        log.warning("parallel library build failed (exit %s); building serially", done.returncode)
+        workers = 1
     if workers > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor

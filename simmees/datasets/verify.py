@@ -87,7 +87,9 @@ def _check(ds: h5py.Dataset, path: str, dtype: str, shape: tuple, dims: dict, ou
         out.append(f"{path}: {int((~np.isfinite(arr)).sum())} NaN/inf values")
 
 
-def _check_effector(g: h5py.Group, name: str, ablations: bool, out: list) -> tuple[int, int]:
+def _check_effector(
+    g: h5py.Group, name: str, ablations: bool, k: int, out: list
+) -> tuple[int, int]:
     kind = str(g.attrs.get("kind", ""))
     if kind not in METHOD_STAGES:
         out.append(f"{name}: unknown kind {kind!r}")
@@ -123,8 +125,8 @@ def _check_effector(g: h5py.Group, name: str, ablations: bool, out: list) -> tup
     if not np.array_equal(np.isnan(lift), st["dynamics"] == -1):
         out.append(f"{name}/dynamics/lift: NaN must mark exactly the trials not run")
     ids = g["candidates/instance_ids"][()]
-    if len(ids) and ids.min() < 1:
-        out.append(f"{name}/candidates/instance_ids: ids below 1 (0 is the ground)")
+    if len(ids) and (ids.min() < 1 or ids.max() > k):
+        out.append(f"{name}/candidates/instance_ids: outside 1..{k}")
     return len(label), int(label.sum())
 
 
@@ -168,7 +170,7 @@ def verify_scene_file(
                     problems.append(f"{path.name}: end effector {name} missing")
                     continue
                 sub: list[str] = []
-                counts[name] = _check_effector(f["end_effectors"][name], name, ablations, sub)
+                counts[name] = _check_effector(f["end_effectors"][name], name, ablations, k, sub)
                 problems += [f"{path.name}: {p}" for p in sub]
         except (OSError, KeyError, ValueError) as exc:  # truncated chunks, broken groups
             problems.append(f"{path.name}: unreadable ({type(exc).__name__}: {exc})")

@@ -114,8 +114,8 @@ def boxes_2d(instance_mask: np.ndarray, num_instances: int) -> tuple[np.ndarray,
     return boxes, count
 
 
-#: (mesh hash, scale) -> (3, 3) rotation of the min-volume OBB in the object's own frame
-_OBB_ROTATIONS: dict[tuple[str, float], np.ndarray] = {}
+#: library mesh hash -> (3, 3) rotation of the min-volume OBB in the object's own frame
+_OBB_ROTATIONS: dict[str, np.ndarray] = {}
 
 
 def oriented_box(
@@ -136,16 +136,14 @@ def oriented_box(
 def scene_boxes_3d(scene, library) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-instance world OBBs of a scene: centres (K, 3), extents (K, 3), rotations (K, 3, 3).
 
-    The min-volume OBB search runs once per (library object, scale) per process (cached in the
-    object's frame, rotated by the instance pose: the OBB is equivariant under rigid motions);
-    centre and extents are refitted to the posed vertices."""
+    The min-volume OBB search runs once per library object per process (cached in the object's
+    frame and rotated by the instance pose: the min-volume OBB's axes are unchanged by a uniform
+    scale and follow a rigid motion); centre and extents are refitted to the posed vertices."""
     out = []
     for inst, mesh in zip(scene.instances, scene.instance_meshes(library), strict=True):
-        key = (library[inst.object_id].mesh_hash, float(inst.scale))
+        key = library[inst.object_id].mesh_hash
         if key not in _OBB_ROTATIONS:
-            local = library[inst.object_id].mesh.copy()
-            local.apply_scale(inst.scale)
-            _OBB_ROTATIONS[key] = oriented_box(local)[2]
+            _OBB_ROTATIONS[key] = oriented_box(library[inst.object_id].mesh)[2]
         rot = np.asarray(inst.pose, np.float64)[:3, :3] @ _OBB_ROTATIONS[key]
         out.append(oriented_box(mesh, rot))
     k = len(out)
@@ -176,8 +174,8 @@ def render_frames(
     Viewpoints, intrinsics and lights are drawn from ``rng`` (use
     ``scene_rng(seed, scene_id, "frames")``); ``renderer`` overrides ``config.renderer``. One
     pybullet client per process is reused (:func:`renderer_client`); the world is built once.
-    ``shadow_samples`` > 0 adds soft shadows (ray casts, ~+30-50 ms per sample per 640x480
-    frame on 2 cores); ``shading="exact"`` shades with ray-cast mesh normals and full-resolution
+    ``shadow_samples`` > 0 adds soft shadows (ray casts, ~+65-80 ms per 640x480
+    frame of CPU); ``shading="exact"`` shades with ray-cast mesh normals and full-resolution
     shadow rays (the slow reference). See docs/frames.md and :class:`FrameRenderer`.
     """
     cfg = _frame_config(config)

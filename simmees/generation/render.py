@@ -11,7 +11,8 @@ true meshes (:class:`MeshRaycaster`) from ``shadow_samples`` points of the light
 one pixel per 2x2 block and for every pixel whose block is not one surface. pybullet's own colour is
 not used: the EGL path ignores ``lightColor`` and the ambient/diffuse/specular coefficients and its
 shadow map lags one light change behind (a frame would depend on the previous frames, measured).
-A frame is therefore a pure function of (scene, K, cam_pose, light, shadow_samples).
+A frame is therefore a pure function of (scene, K, cam_pose, light, shadow_samples, shading).
+Shadows default to off: they cost more CPU than the rest of a frame (docs/frames.md).
 """
 
 from __future__ import annotations
@@ -362,6 +363,9 @@ class FrameRenderer:
     def render(
         self, K: np.ndarray, cam_pose: np.ndarray, light: SphereLight, with_normals: bool = False
     ) -> dict[str, np.ndarray]:
+        """One frame (keys and shapes in the class docstring) for intrinsics ``K`` (3, 3),
+        T_world_camera ``cam_pose`` (4, 4) and ``light``: objects rasterised by pybullet, ground
+        composited analytically, RGB shaded in numpy; independent of earlier frames."""
         cam = self.camera
         w, h = cam.width, cam.height
         depth, body = rasterize(self.world, K, cam_pose, w, h, cam.near, cam.far)
@@ -454,17 +458,16 @@ class FrameRenderer:
         gain = light.color_rgb.astype(_F32) * _F32(255.0)
         albedo = self._albedo * gain  # (K + 1, 3) per frame: albedo x light colour x 255
         index = inst.astype(np.intp)
-        rgb = np.empty((h, w, 3), _F32)
+        rgb = np.empty((h, w, 3), np.uint8)
         for a in range(3):
-            lut = albedo[:, a].copy()
-            ch = lut[index]
+            ch = albedo[:, a].copy()[index]
             ch[bg] = BACKGROUND_RGB[a] * gain[a]
             ch *= shade
             ch += spec * gain[a]
-            rgb[..., a] = ch
-        np.clip(rgb, 0.0, 255.0, out=rgb)
-        rgb += _F32(0.5)
-        return rgb.astype(np.uint8)
+            np.clip(ch, 0.0, 255.0, out=ch)
+            ch += _F32(0.5)
+            rgb[..., a] = ch  # truncation of x + 0.5: round half up
+        return rgb
 
     def _visibility(self, X, Y, z, normals, inst, valid, R, o, light: SphereLight):
         """(H, W) float32 fraction of the light's ``shadow_samples`` points visible from each

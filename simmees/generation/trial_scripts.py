@@ -26,6 +26,11 @@ __all__ = ["TrialContext", "run_parallel_jaw", "run_suction", "REST_SPEED"]
 
 #: an object faster than this (m/s) at the end of the warm-up is not at rest (never frozen)
 REST_SPEED = 0.01
+#: activation flags every body gets before a trial: awake, never sleeping
+AWAKE = pb.ACTIVATION_STATE_WAKE_UP | pb.ACTIVATION_STATE_DISABLE_SLEEPING
+#: fast path: an object clear of the lifted target is frozen mid-trial only below this speed
+#: (m/s, its fastest point)
+CLEAR_SPEED = 0.02
 
 
 def _steps(seconds: float, dt: float) -> int:
@@ -36,6 +41,27 @@ def _min_jerk(n: int) -> np.ndarray:
     """(n,) minimum-jerk progress s(k/n), k = 1..n, from 0 to 1."""
     t = np.arange(1, n + 1) / n
     return 10 * t**3 - 15 * t**4 + 6 * t**5
+
+
+def _quats(R: np.ndarray) -> np.ndarray:
+    """(n, 4) pybullet quaternions (xyzw) of the rotations (n, 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat()
+
+
+def _skip_free_approach(ctx: TrialContext, pre: np.ndarray, x: np.ndarray, length: float,
+                        width: float | None) -> float:
+    """Fast path: move the parked-at-``pre`` gripper along ``x`` through the free space in
+    front of it, stopping ``cfg.approach_clearance`` short of the nearest body (a translation
+    by s changes no distance by more than s, so nothing is touched on the skipped part). Updates
+    ``pre`` in place; returns the distance (m) skipped, at most ``length``."""
+    free = min(length, ctx.clearance(length) - ctx.cfg.approach_clearance)
+    if free <= 0.0:
+        return 0.0
+    pre[:3, 3] += x * free
+    ctx.gripper.place(pre, width)
+    return free
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -80,6 +106,13 @@ class TrialContext:
         #: object body ids in the canonical (sorted) order
         self.order = sorted(world.bodies.values())
         self.frozen: list[int] = []
+        # Bullet's collision-object array: ground, objects (creation order), gripper base and
+        # links (others' ids as negative placeholders). One re-insert now puts an object last,
+        # so every later switch swaps two objects and can be undone by switching.
+        self._array = [-1, *world.bodies.values(), *range(-2, -3 - len(gripper.fingers), -1)]
+        self._undo: list[int] = []
+        self._reinsert(self.order[0])
+        self._undo = []
         self.n_steps = 0
         self.constraints: list[int] = []
         self.filtered: list[int] = []
@@ -116,41 +149,99 @@ class TrialContext:
             self.freeze(self.planner.frozen_set(target, boxes))
         return self.body_pose(target)[2, 3]
 
-    def _canonical_order(self) -> None:
-        """Re-insert every object body into the collision world in body-id order.
+    def _set_static(self, b: int, static: bool) -> None:
+        """``changeDynamics`` mass 0 (static) or the body's own mass and inertia (dynamic).
 
-        ``changeDynamics(mass=0)`` and back removes a body from the collision world and adds it
-        again with a new broadphase proxy (a new unique id, the end of the object array). With
-        ``deterministicOverlappingPairs`` the pairs are sorted by those ids, so the solver's
-        order, and with it the result, would depend on which bodies earlier trials froze.
-        Toggling every body in a fixed order here makes that order the same for every trial.
+        Switching removes the body from Bullet's collision-object array (swap with the last
+        element, pop) and appends it again; :attr:`_array` mirrors that array and
+        :attr:`_undo` records, per switch, the element that was last (switching it back
+        inverts the switch).
+        """
+        arr = self._array
+        i, last = arr.index(b), arr[-1]
+        arr[i], arr[-1] = last, b
+        self._undo.append(last)
+        if static:
+            pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+        else:
+            mass, inertia = self.dynamics[b]
+            pb.changeDynamics(b, -1, mass=mass, localInertiaDiagonal=inertia,
+                              activationState=AWAKE, physicsClientId=self.c)
+
+    def _reinsert(self, b: int) -> None:
+        """Switch the dynamic body ``b`` static and back: it moves to the end of the array (as
+        in :meth:`_set_static`) and gets a new, highest broadphase id."""
+        self._set_static(b, True)
+        self._set_static(b, False)
+        self._undo.pop()          # the second switch acted on the last element: no move
+
+    def _canonical_order(self) -> None:
+        """Give every object a new broadphase proxy in body-id order.
+
+        With ``deterministicOverlappingPairs`` the pairs are sorted by broadphase id, and the
+        island sort the solver uses depends on the collision-object array order; freezing and
+        unfreezing changes both. Re-inserting every body in a fixed order (from the array
+        :meth:`end` restores) makes both the same at the start of every trial.
         """
         for b in self.order:
-            mass, inertia = self.dynamics[b]
-            pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
-            pb.changeDynamics(b, -1, mass=mass, localInertiaDiagonal=inertia,
-                              physicsClientId=self.c)
+            self._reinsert(b)
 
     def freeze(self, bodies: list[int]) -> None:
         """Make ``bodies`` static (mass 0) for the rest of the trial (in the given order; undone
         by :meth:`end`)."""
         for b in bodies:
             if b not in self.frozen:
-                pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.c)
-                pb.changeDynamics(b, -1, mass=0.0, physicsClientId=self.c)
+                self._set_static(b, True)
                 self.frozen.append(b)
 
     def end(self) -> None:
-        """Undo the trial's constraints, collision filters and frozen masses."""
+        """Undo the trial's constraints, collision filters and frozen masses, and bring the
+        collision-object array back to its order before :meth:`begin`."""
         for cid in self.constraints:
             pb.removeConstraint(cid, physicsClientId=self.c)
         for b in self.filtered:
             pb.setCollisionFilterPair(self.gripper.body, b, -1, -1, 1, physicsClientId=self.c)
         for b in self.frozen:
-            mass, inertia = self.dynamics[b]
-            pb.changeDynamics(b, -1, mass=mass, localInertiaDiagonal=inertia,
-                              physicsClientId=self.c)
+            self._set_static(b, False)
+        undo, self._undo = self._undo, []
+        for b in reversed(undo):
+            self._reinsert(b)
+        self._undo = []
         self.constraints, self.filtered, self.frozen = [], [], []
+
+    def clearance(self, limit: float) -> float:
+        """Smallest distance (m, at most ``limit``) between the gripper and any object or the
+        ground now."""
+        d = float(limit)
+        for b in (self.world.ground, *self.order):
+            pts = pb.getClosestPoints(self.gripper.body, b, d, physicsClientId=self.c)
+            if pts:
+                d = min(d, min(float(p[8]) for p in pts))
+        return max(d, 0.0)
+
+    def freeze_clear(self, target: int, region: np.ndarray) -> None:
+        """Fast path: freeze every dynamic object but the target that is at rest and farther
+        than ``cfg.freeze_margin`` from the region the gripper and the carried target still
+        occupy: the hull of their current AABBs and ``region`` ((2, 3), the top of the lift with
+        the shake or move around it)."""
+        c, m = self.c, self.cfg.freeze_margin
+        boxes = [np.array(pb.getAABB(target, physicsClientId=c)), region]
+        boxes += [np.array(pb.getAABB(self.gripper.body, link, physicsClientId=c))
+                  for link in (-1, *self.gripper.fingers)]
+        lo = np.min([b[0] for b in boxes], axis=0) - m
+        hi = np.max([b[1] for b in boxes], axis=0) + m
+        out = []
+        for b in self.order:
+            if b == target or b in self.frozen:
+                continue
+            blo, bhi = np.array(pb.getAABB(b, physicsClientId=c))
+            if np.all(blo <= hi) and np.all(bhi >= lo):
+                continue
+            v, w = pb.getBaseVelocity(b, physicsClientId=c)
+            if np.linalg.norm(v) + np.linalg.norm(w) * 0.5 * np.linalg.norm(bhi - blo) \
+                    < CLEAR_SPEED:
+                out.append(b)
+        self.freeze(out)
 
     def close(self) -> None:
         """Free the saved start state."""
@@ -194,6 +285,10 @@ class TrialContext:
 
 
 
+#: fast path: a parallel-jaw target touched by neither finger for this many steps is dropped
+DROP_STEPS = 24
+
+
 def _shake_offsets(n: int, dt: float, cfg: DynamicsConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     """(world translation (3,), grasp-frame rotation (3, 3)) per shake step, enveloped by
     sin^2 so the motion starts and ends at rest."""
@@ -227,7 +322,10 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
     z0 = ctx.begin(body, boxes)
     g.place(pre, open_w)
     quat = matrix_to_pose(T)[1]
-    for s in _min_jerk(_steps(cfg.pregrasp_distance / cfg.approach_speed, dt)):
+    length = cfg.pregrasp_distance
+    if fast:
+        length -= _skip_free_approach(ctx, pre, x, length, open_w)
+    for s in _min_jerk(_steps(length / cfg.approach_speed, dt)):
         g.drive(pre[:3, 3] + s * (T[:3, 3] - pre[:3, 3]), quat)
         ctx.step()
     g.close()
@@ -259,16 +357,18 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
         for dp, R in _shake_offsets(_steps(cfg.shake_duration, dt), dt, cfg):
             path.append((top[:3, 3] + dp, T[:3, :3] @ R))
     path.extend([(top[:3, 3], T[:3, :3])] * _steps(cfg.hold_duration, dt))
-    empty_checks = 0
-    for k, (pos, R) in enumerate(path):
-        M = np.eye(4)
-        M[:3, :3] = R
-        g.drive(pos, matrix_to_pose(M)[1])
+    quats = _quats(np.stack([R for _, R in path]))
+    every = max(1, cfg.check_interval)
+    empty_steps = 0
+    for k, (pos, _) in enumerate(path):
+        g.drive(pos, quats[k])
         ctx.step()
-        if fast and k % 8 == 7:
-            empty_checks = empty_checks + 1 if sum(g.contacts_with(body)) == 0 else 0
-            if empty_checks >= 3:
+        if fast and k % every == every - 1:
+            empty_steps = empty_steps + every if sum(g.contacts_with(body)) == 0 else 0
+            if empty_steps >= DROP_STEPS:
                 return finish("dropped")
+            if cfg.freeze_when_clear:
+                ctx.freeze_clear(body, boxes[2])
     left, right = g.contacts_with(body)
     if left > 0 and right > 0:
         return finish("success")
@@ -292,7 +392,10 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     z0 = ctx.begin(body, boxes)
     g.place(pre)
     quat = matrix_to_pose(T)[1]
-    n_app = _steps((cfg.pregrasp_distance + cfg.approach_overshoot) / cfg.approach_speed, dt)
+    length = cfg.pregrasp_distance + cfg.approach_overshoot
+    if fast:
+        length -= _skip_free_approach(ctx, pre, x, length, None)
+    n_app = _steps(length / cfg.approach_speed, dt)
     touched = False
     for k in range(1, n_app + 1):
         g.drive(pre[:3, 3] + (end - pre[:3, 3]) * (k / n_app), quat)
@@ -328,11 +431,14 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     path += [lifted + s * move for s in _min_jerk(_steps(cfg.move_duration, dt))]
     path += [lifted + move] * _steps(cfg.hold_duration, dt)
     max_f, max_b, reason = 0.0, bend0, "success"
-    for p in path:
+    every = max(1, cfg.check_interval)
+    for k, p in enumerate(path):
         g.drive(p, quat)
         ctx.step()
         if reason != "success":
             continue
+        if fast and cfg.freeze_when_clear and k % every == every - 1:
+            ctx.freeze_clear(body, boxes[2])
         state = pb.getConstraintState(cid, physicsClientId=ctx.c)
         f = float(np.linalg.norm(state[:3]))
         R_mesh = ctx.mesh_pose(body)[:3, :3]

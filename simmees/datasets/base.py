@@ -1,0 +1,245 @@
+"""The base of every simmees torch Dataset: root validation, splits, a frame index, lazy HDF5.
+
+One sample = one frame of one scene. A dataset object holds only the root path, the split name
+and two small index arrays (scene id and frame number per sample); HDF5 files are opened on first
+use in the process that reads them (each DataLoader worker opens its own handles, at most
+``max_open_files`` at a time), never in ``__init__``, and handles are dropped when the object is
+pickled or forked. Per-sample randomness comes from :meth:`SceneFrameDataset.rng`, seeded from
+``(seed, epoch, index)``, so a sample does not depend on which worker produced it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from simmees.datasets.format import scene_filename
+from simmees.datasets.manifest import read_manifest
+
+__all__ = ["CachedFile", "DatasetNotFoundError", "SceneFrameDataset", "GENERATE_HINT",
+           "valid_split_names"]
+
+log = logging.getLogger(__name__)
+
+GENERATE_HINT = ("generate one with `simmees generate --preset demo --out {root}` (rerunning the "
+                 "same command resumes an interrupted run and skips complete scenes)")
+
+
+class DatasetNotFoundError(FileNotFoundError):
+    """The root is not a (complete) simmees dataset; the message says what is missing."""
+
+
+def valid_split_names(root: str | Path) -> list[str]:
+    """Names of the split files present under ``root/splits/``."""
+    return sorted(p.stem for p in (Path(root) / "splits").glob("*.txt"))
+
+
+class CachedFile:
+    """An open scene file whose dataset handles and group listings are looked up once (h5py's
+    path lookup costs more than reading a small dataset)."""
+
+    def __init__(self, path: Path) -> None:
+        self.file = h5py.File(path, "r")
+        self._ds: dict[str, h5py.Dataset] = {}
+        self._keys: dict[str, list[str]] = {}
+
+    def dataset(self, path: str) -> h5py.Dataset:
+        ds = self._ds.get(path)
+        if ds is None:
+            ds = self._ds[path] = self.file[path]
+        return ds
+
+    def read(self, path: str, index: Any = ()) -> np.ndarray:
+        """``file[path][index]`` as an array (``index=()`` reads all)."""
+        return np.asarray(self.dataset(path)[index])
+
+    def keys(self, path: str) -> list[str]:
+        """Sorted member names of group ``path``."""
+        k = self._keys.get(path)
+        if k is None:
+            k = self._keys[path] = sorted(self.file[path].keys())
+        return k
+
+    def close(self) -> None:
+        self._ds.clear()
+        self.file.close()
+
+
+class SceneFrameDataset:
+    """Frames of the scenes of one split of a dataset folder (docs/format.md).
+
+    Args:
+        root: dataset folder written by ``simmees generate`` (``manifest.json``, ``splits/``,
+            ``scenes/``).
+        split: name of a file ``root/splits/<split>.txt`` (``train``, ``val``, ``test_seen``,
+            ``test_similar``, ``test_novel`` after ``simmees splits``; ``train``/``val``/``test``
+            for datasets as generated).
+        transforms: callable ``(sample, rng) -> sample`` (see :mod:`simmees.datasets.transforms`)
+            applied last; ``rng`` is a ``numpy.random.Generator`` seeded from (seed, epoch, index).
+        seed: seed of the per-sample randomness (resampling, transforms).
+        skip_incomplete: drop scenes of the split that are not complete (with a warning) instead
+            of raising :class:`DatasetNotFoundError`.
+        max_open_files: HDF5 handles kept open per process (least recently used are closed).
+    """
+
+    def __init__(
+        self, root: str | Path, split: str = "train", transforms: Any = None, seed: int = 0,
+        skip_incomplete: bool = False, max_open_files: int = 64,
+    ) -> None:
+        self.root = Path(root)
+        self.split = str(split)
+        self.transforms = transforms
+        self.seed = int(seed)
+        self.epoch = 0
+        self.max_open_files = int(max_open_files)
+        manifest = self._read_manifest()
+        self.generation_seed = int(manifest.get("seed", 0))
+        self.available_end_effectors: tuple[str, ...] = tuple(manifest.get("end_effectors", []))
+        scene_ids = self._read_split()
+        self.scene_ids = self._check_scenes(manifest, scene_ids, skip_incomplete)
+        counts = [int(manifest["scenes"][str(s)].get("num_frames", 0)) for s in self.scene_ids]
+        self._scene_of = np.repeat(np.asarray(self.scene_ids, np.int32), counts).astype(np.int32)
+        self._frame_of = (np.concatenate([np.arange(c, dtype=np.int32) for c in counts])
+                          if counts else np.zeros(0, np.int32))
+        self._files: OrderedDict[int, CachedFile] = OrderedDict()
+        self._pid = os.getpid()
+
+    # ----------------------------------------------------------------- validation
+    def _read_manifest(self) -> dict[str, Any]:
+        hint = GENERATE_HINT.format(root=self.root)
+        if not self.root.is_dir():
+            raise DatasetNotFoundError(f"dataset root {self.root} does not exist; {hint}")
+        try:
+            return read_manifest(self.root)
+        except FileNotFoundError:
+            raise DatasetNotFoundError(
+                f"{self.root} has no manifest.json, so it is not a simmees dataset; {hint}"
+            ) from None
+
+    def _read_split(self) -> list[int]:
+        valid = valid_split_names(self.root)
+        path = self.root / "splits" / f"{self.split}.txt"
+        if not path.exists():
+            extra = ""
+            if self.split.startswith("test_") or not valid:
+                extra = (f"; write the train/val/test_seen/test_similar/test_novel files with "
+                         f"`simmees splits {self.root}`")
+            raise ValueError(f"unknown split {self.split!r} for {self.root}; valid splits: "
+                             f"{', '.join(valid) or 'none'}{extra}")
+        return [int(x) for x in path.read_text().split()]
+
+    def _check_scenes(self, manifest: dict[str, Any], ids: list[int], skip: bool) -> list[int]:
+        scenes = manifest.get("scenes", {})
+        bad: list[str] = []
+        good: list[int] = []
+        for sid in ids:
+            entry = scenes.get(str(sid), {})
+            path = self.root / "scenes" / scene_filename(sid)
+            if entry.get("status") != "complete":
+                bad.append(f"{sid} ({entry.get('status', 'not in manifest')})")
+            elif not path.exists():
+                bad.append(f"{sid} (file {path.name} missing)")
+            else:
+                good.append(sid)
+        if bad:
+            msg = (f"split {self.split!r} of {self.root}: {len(bad)} of {len(ids)} scenes are not "
+                   f"complete: {', '.join(bad[:10])}{' ...' if len(bad) > 10 else ''}; finish "
+                   f"them by rerunning the `simmees generate ... --out {self.root}` command that "
+                   "made the dataset (it resumes), or pass skip_incomplete=True")
+            if not skip:
+                raise DatasetNotFoundError(msg)
+            log.warning("%s; skipping them", msg.split("; finish")[0])
+        return good
+
+    # ----------------------------------------------------------------- index / files
+    def __len__(self) -> int:
+        return int(len(self._scene_of))
+
+    def _check_index(self, index: int) -> int:
+        n = len(self)
+        i = int(index)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"index {index} out of range for {n} samples")
+        return i
+
+    def locate(self, index: int) -> tuple[int, int]:
+        """(scene id, frame number) of sample ``index``."""
+        i = self._check_index(index)
+        return int(self._scene_of[i]), int(self._frame_of[i])
+
+    def _file(self, scene_id: int) -> CachedFile:
+        if os.getpid() != self._pid:  # forked: the parent's handles are not ours to use
+            self._files = OrderedDict()
+            self._pid = os.getpid()
+        f = self._files.get(scene_id)
+        if f is None:
+            f = CachedFile(self.root / "scenes" / scene_filename(scene_id))
+            self._files[scene_id] = f
+            while len(self._files) > self.max_open_files:
+                _, old = self._files.popitem(last=False)
+                old.close()
+        else:
+            self._files.move_to_end(scene_id)
+        return f
+
+    def close(self) -> None:
+        """Close this process's HDF5 handles (they reopen on the next access)."""
+        for f in self._files.values():
+            f.close()
+        self._files = OrderedDict()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_files"] = OrderedDict()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._pid = os.getpid()
+
+    # ----------------------------------------------------------------- randomness / meta
+    def set_epoch(self, epoch: int) -> None:
+        """Change the per-sample randomness of the next pass (call before iterating a
+        DataLoader; with ``persistent_workers=True`` the workers keep the epoch they started
+        with)."""
+        self.epoch = int(epoch)
+
+    def rng(self, index: int, stream: int = 0) -> np.random.Generator:
+        """The generator of sample ``index`` for this (seed, epoch); ``stream`` separates uses
+        (0 = resampling, 1 = transforms)."""
+        return np.random.default_rng([self.seed, self.epoch, int(index), int(stream)])
+
+    @property
+    def end_effector(self) -> str:
+        return ""
+
+    def meta(self, index: int) -> dict[str, Any]:
+        """Identity of sample ``index`` without reading any array: ``index``, ``scene_id``,
+        ``frame_id``, ``seed`` (the generation seed of the dataset), ``end_effector``."""
+        scene, frame = self.locate(index)
+        return {"index": self._check_index(index), "scene_id": scene, "frame_id": frame,
+                "seed": self.generation_seed, "end_effector": self.end_effector}
+
+    def _finish(self, sample: dict[str, Any], index: int) -> dict[str, Any]:
+        sample["meta"] = self.meta(index)
+        if self.transforms is not None:
+            sample = self.transforms(sample, self.rng(index, 1))
+        return sample
+
+    def _repr_extra(self) -> list[str]:
+        return []
+
+    def __repr__(self) -> str:
+        lines = [f"{type(self).__name__}(", f"    root={str(self.root)!r}, split={self.split!r},",
+                 f"    samples={len(self)} (frames) from {len(self.scene_ids)} scenes,"]
+        lines += [f"    {line}," for line in self._repr_extra()]
+        lines.append(f"    seed={self.seed}, epoch={self.epoch}, transforms={self.transforms!r}")
+        return "\n".join(lines) + "\n)"

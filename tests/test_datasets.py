@@ -1,0 +1,341 @@
+"""torch Datasets on one generated tiny dataset: samples against the stored scene, frames,
+resampling rule, collate, transforms, workers, errors, splits, the docs example."""
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from simmees.cli import main
+from simmees.datasets import (
+    CUP_RADIUS,
+    DatasetNotFoundError,
+    SimGraspDataset,
+    SimMEESDataset,
+    SimMEESFrames,
+    SimSuctionDataset,
+    collate,
+    collate_pad,
+)
+from simmees.datasets.format import read_scene, scene_filename
+from simmees.datasets.pointcloud import resample_indices
+from simmees.datasets.splits import check_splits, make_splits, object_splits
+from simmees.datasets.transforms import Compose, Jitter, RandomCrop, RandomSE3Vertical, Subsample
+
+TINY = """preset = "demo"
+[scene]
+max_objects = 3
+[frames]
+frames_per_scene = 2
+fused_views = 3
+[frames.camera]
+width = 160
+height = 120
+[candidates]
+grasp_points_per_object = 2
+suction_points_per_object = 4
+grasp_rotations = 2
+grasp_standoffs = 1
+"""
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "datasets.md"
+
+
+@pytest.fixture(scope="session")
+def root(tmp_path_factory):
+    base = tmp_path_factory.mktemp("datasets")
+    cfg = base / "tiny.toml"
+    cfg.write_text(TINY)
+    out = base / "data"
+    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "3",
+                 "--workers", "2"]) == 0
+    return out
+
+
+def _scene(root, sid):
+    return read_scene(root / "scenes" / scene_filename(sid))
+
+
+def test_no_simulator_import():
+    code = ("import sys, simmees.datasets, simmees.datasets.transforms, simmees.datasets.splits;"
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pybullet', 'open3d') or "
+            "m.startswith('simmees.generation')]; print(bad); assert not bad")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_cup_radius_matches_the_end_effector_models():
+    from simmees.assets.end_effectors import builtin_spec
+
+    for name, r in CUP_RADIUS.items():
+        assert builtin_spec(name).cup_radius == pytest.approx(r)
+
+
+def test_grasp_sample_matches_the_scene_file(root):
+    ds = SimGraspDataset(root, split="train", gripper="robotiq_2f140", num_points=500)
+    assert len(ds) == 2 * len(ds.scene_ids) and "robotiq_2f140" in repr(ds)
+    for i in range(len(ds)):
+        s = ds[i]
+        m = s["meta"]
+        assert m == ds.meta(i) and m["end_effector"] == "robotiq_2f140"
+        rec = _scene(root, m["scene_id"])
+        f = m["frame_id"]
+        T_wc = rec.frames["cam_pose"][f]
+        assert s["points"].shape == (500, 3) and s["points"].dtype == np.float32
+        assert s["normals"].shape == (500, 3) and s["colors"].shape == (500, 3)
+        world = s["points"] @ T_wc[:3, :3].T + T_wc[:3, 3]
+        ground = s["point_instance"] == 0
+        assert np.abs(world[ground, 2]).max() < 2e-3  # ground points lie on z = 0
+        up = s["normals"][ground] @ T_wc[:3, :3].T
+        assert np.median(up[:, 2]) > 0.99  # ground normals point up, toward the camera side
+        assert (np.einsum("ij,ij->i", s["normals"], s["points"]) < 0).all()
+        r, c = s["point_pixel"].T
+        assert np.array_equal(s["point_instance"], rec.frames["instance_mask"][f][r, c])
+        assert np.allclose(s["points"][:, 2], rec.frames["depth"][f][r, c])
+        ee = rec.end_effectors["robotiq_2f140"]
+        visible = np.flatnonzero(rec.frames["visible_pixels"][f] > 0) + 1
+        rows = np.flatnonzero(np.isin(ee.candidates["instance_ids"], visible))
+        assert np.array_equal(s["grasp_candidate_id"], rows)
+        expect = np.linalg.inv(T_wc) @ ee.candidates["poses"][rows]
+        assert np.allclose(s["grasp_poses"], expect, atol=1e-5)
+        assert np.array_equal(s["grasp_success"], ee.label[rows])
+        assert np.allclose(s["grasp_widths"], ee.candidates["widths"][rows])
+        for stage, v in ee.stages.items():
+            assert np.array_equal(s[f"grasp_stage_{stage}"], v[rows])
+
+
+def test_meta_reads_no_file(root):
+    ds = SimGraspDataset(root)
+    metas = [ds.meta(i) for i in range(len(ds))]
+    assert not ds._files and metas[-1]["index"] == len(ds) - 1
+    with pytest.raises(IndexError):
+        ds.meta(len(ds))
+
+
+def test_resampling_rule(root):
+    ds = SimGraspDataset(root, num_points=20000)  # 160 x 120 = 19200 pixels < 20000
+    s = ds[0]
+    rec = _scene(root, s["meta"]["scene_id"])
+    valid = int((rec.frames["depth"][s["meta"]["frame_id"]] > 0).sum())
+    flat = s["point_pixel"][:, 0] * 160 + s["point_pixel"][:, 1]
+    assert len(np.unique(flat)) == valid  # every valid pixel once, the rest repeats
+    small = SimGraspDataset(root, num_points=300)[0]["point_pixel"]
+    assert len(np.unique(small[:, 0] * 160 + small[:, 1])) == 300
+    idx = resample_indices(5, 12, np.random.default_rng(0))
+    assert sorted(set(idx.tolist())) == [0, 1, 2, 3, 4] and len(idx) == 12
+    with pytest.raises(ValueError):
+        resample_indices(0, 3, np.random.default_rng(0))
+    a, b = SimGraspDataset(root, num_points=300), SimGraspDataset(root, num_points=300, seed=1)
+    assert np.array_equal(a[1]["points"], SimGraspDataset(root, num_points=300)[1]["points"])
+    assert not np.array_equal(a[1]["points"], b[1]["points"])
+    first = a[1]["points"]
+    a.set_epoch(1)
+    assert not np.array_equal(first, a[1]["points"])
+
+
+def test_suction_and_point_labels(root):
+    ds = SimSuctionDataset(root, cup="suction_25mm", num_points=2000, point_labels=True)
+    for i in range(len(ds)):
+        s = ds[i]
+        rec = _scene(root, s["meta"]["scene_id"])
+        T_wc = rec.frames["cam_pose"][s["meta"]["frame_id"]]
+        ee = rec.end_effectors["suction_25mm"]
+        rows = s["suction_candidate_id"]
+        world = s["suction_points"] @ T_wc[:3, :3].T + T_wc[:3, 3]
+        assert np.allclose(world, ee.candidates["points"][rows], atol=1e-5)
+        assert np.allclose(s["suction_normals"] @ T_wc[:3, :3].T, ee.candidates["normals"][rows],
+                           atol=1e-5)
+        good = s["suction_points"][s["suction_success"] == 1]
+        d = np.linalg.norm(s["points"][:, None] - good[None], axis=-1) if len(good) else None
+        expect = (d.min(axis=1) <= 0.025) if d is not None else np.zeros(2000, bool)
+        assert np.array_equal(s["point_label"].astype(bool), expect)
+        assert set(s) >= {"suction_stage_approach", "suction_stage_seal", "suction_success"}
+
+
+def test_all_end_effectors_in_one_sample(root):
+    ds = SimMEESDataset(root, end_effectors="all", num_points=400)
+    s = ds[2]
+    assert sorted(s["end_effectors"]) == sorted(
+        ["fetch", "robotiq_2f140", "suction_15mm", "suction_25mm"])
+    one = SimGraspDataset(root, gripper="fetch", num_points=400)[2]
+    assert np.array_equal(s["points"], one["points"])
+    assert np.array_equal(s["end_effectors"]["fetch"]["grasp_poses"], one["grasp_poses"])
+    cup = SimSuctionDataset(root, cup="suction_15mm", num_points=400)[2]
+    assert np.array_equal(s["end_effectors"]["suction_15mm"]["suction_points"],
+                          cup["suction_points"])
+    assert ds.meta(2)["end_effector"] == "fetch+robotiq_2f140+suction_15mm+suction_25mm"
+    b = collate([ds[0], ds[1]])
+    assert b["end_effectors"]["fetch"]["grasp_batch"].max() <= 1
+
+
+def test_frames(root):
+    ds = SimMEESFrames(root, split="train")
+    s = ds[1]
+    rec = _scene(root, s["meta"]["scene_id"])
+    f = s["meta"]["frame_id"]
+    assert np.array_equal(s["rgb"], rec.frames["rgb"][f]) and s["rgb"].dtype == np.uint8
+    assert np.array_equal(s["instance_mask"], rec.frames["instance_mask"][f])
+    assert np.array_equal(s["boxes_2d"], rec.frames["boxes_2d"][f])
+    assert np.array_equal(s["object_ids"], rec.instances["object_id"])
+    assert np.allclose(s["cam_pose"], rec.frames["cam_pose"][f])
+    few = SimMEESFrames(root, keys=("rgb", "boxes_2d"))[0]
+    assert set(few) == {"rgb", "boxes_2d", "meta"}
+    b = collate_pad([ds[0], ds[1]])
+    assert b["rgb"].shape == (2, 120, 160, 3) and b["instance_mask"].shape[0] == 2
+    assert b["instance_mask"].dtype == torch.int32 and b["instance_mask"].shape == (2, 120, 160)
+    k = [len(ds[i]["boxes_2d"]) for i in (0, 1)]
+    assert b["objects_mask"].sum() == sum(k) and b["boxes_2d"].shape == (2, max(k), 4)
+    with pytest.raises(ValueError, match="valid: rgb"):
+        SimMEESFrames(root, keys=("colour",))
+
+
+def _fake(m, n=5):
+    return {"points": np.zeros((n, 3), np.float32),
+            "grasp_poses": np.tile(np.eye(4, dtype=np.float32), (m, 1, 1)) * (m + 1),
+            "grasp_success": np.arange(m, dtype=np.int8), "K": np.eye(3, dtype=np.float32),
+            "meta": {"index": m}}
+
+
+def test_collate_concat_and_pad():
+    batch = [_fake(2), _fake(0), _fake(3)]
+    c = collate(batch)
+    assert c["grasp_poses"].shape == (5, 4, 4) and c["points"].shape == (3, 5, 3)
+    assert c["grasp_batch"].tolist() == [0, 0, 2, 2, 2]
+    assert c["grasp_success"].tolist() == [0, 1, 0, 1, 2] and c["K"].shape == (3, 3, 3)
+    assert [m["index"] for m in c["meta"]] == [2, 0, 3]
+    p = collate_pad(batch)
+    assert p["grasp_poses"].shape == (3, 3, 4, 4)
+    assert p["grasp_mask"].tolist() == [[True, True, False], [False] * 3, [True] * 3]
+    assert torch.equal(p["grasp_poses"][2, :3], c["grasp_poses"][2:])
+    ragged = collate([_fake(1, n=4), _fake(1, n=6)])
+    assert ragged["points"].shape == (10, 3) and ragged["point_batch"].tolist() == [0] * 4 + [1] * 6
+    assert collate_pad([_fake(1, n=4), _fake(1, n=6)])["point_mask"].sum() == 10
+    bad = _fake(1)
+    bad["K"] = np.eye(4)
+    with pytest.raises(ValueError, match="different shapes"):
+        collate([_fake(1), bad])
+
+
+def test_transforms_move_points_and_grasps_together(root):
+    plain = SimGraspDataset(root, gripper="fetch", num_points=800)
+    aug = SimGraspDataset(root, gripper="fetch", num_points=800,
+                          transforms=Compose([RandomSE3Vertical(max_translation=0.05)]))
+    a, b = plain[3], aug[3]
+    T = b["transform"].astype(np.float64)
+    assert np.allclose(b["points"], a["points"] @ T[:3, :3].T + T[:3, 3], atol=1e-5)
+    assert np.allclose(b["grasp_poses"], T @ a["grasp_poses"], atol=1e-5)
+    assert np.allclose(b["normals"], a["normals"] @ T[:3, :3].T, atol=1e-5)
+    T_wc = b["cam_pose"].astype(np.float64)
+    ground = (b["points"] @ T_wc[:3, :3].T + T_wc[:3, 3])[b["point_instance"] == 0]
+    assert np.abs(ground[:, 2]).max() < 3e-3  # rotated about the vertical: still on z = 0
+    assert not np.allclose(T, np.eye(4))
+    crop = SimGraspDataset(root, gripper="fetch", num_points=800,
+                           transforms=Compose([RandomCrop(0.05), Subsample(128), Jitter()]))
+    c = crop[3]
+    assert c["points"].shape == (128, 3) and c["point_instance"].shape == (128,)
+    centre_ok = np.linalg.norm(c["normals"], axis=1)
+    assert np.allclose(centre_ok, 1, atol=1e-4)
+    cc = SimGraspDataset(root, gripper="fetch", num_points=800, transforms=RandomCrop(0.05))[3]
+    d = np.linalg.norm(cc["points"][:, None] - cc["points"][None], axis=-1)
+    assert d.max() <= 0.1 + 1e-6 and len(cc["points"]) < 800
+    assert len(cc["grasp_poses"]) == len(cc["grasp_success"]) == len(cc["grasp_stage_dynamics"])
+
+
+def test_workers_give_identical_batches(root):
+    ds = SimMEESDataset(root, num_points=256, point_labels=True,
+                        transforms=Compose([RandomSE3Vertical(), Jitter()]))
+    out = []
+    for workers in (2, 0):
+        g = torch.Generator().manual_seed(7)
+        out.append(list(DataLoader(ds, batch_size=2, shuffle=True, generator=g,
+                                   collate_fn=collate, num_workers=workers)))
+        if workers:
+            assert not ds._files  # the workers opened their own handles, the parent none
+    assert len(out[0]) == len(out[1]) == (len(ds) + 1) // 2 > 0
+
+    def same(x, y):
+        if isinstance(x, dict):
+            return x.keys() == y.keys() and all(same(x[k], y[k]) for k in x)
+        if isinstance(x, list):
+            return x == y
+        return torch.equal(x, y)
+
+    for b0, b2 in zip(*out, strict=True):
+        assert same(b0, b2)
+
+
+def test_errors_name_what_is_missing(root, tmp_path):
+    with pytest.raises(DatasetNotFoundError, match="simmees generate"):
+        SimGraspDataset(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DatasetNotFoundError, match="no manifest.json.*simmees generate"):
+        SimGraspDataset(tmp_path / "empty")
+    with pytest.raises(ValueError, match="valid splits: test, train, val"):
+        SimGraspDataset(root, split="training")
+    with pytest.raises(ValueError, match="simmees splits"):
+        SimGraspDataset(root, split="test_novel")
+    with pytest.raises(ValueError, match="valid: fetch, robotiq_2f140"):
+        SimGraspDataset(root, gripper="suction_15mm")
+    with pytest.raises(ValueError, match="valid: suction_15mm, suction_25mm"):
+        SimSuctionDataset(root, cup="suction_20mm")
+    copy = tmp_path / "copy"
+    shutil.copytree(root, copy)
+    man = json.loads((copy / "manifest.json").read_text())
+    man["scenes"]["0"]["status"] = "pending"
+    (copy / "manifest.json").write_text(json.dumps(man))
+    (copy / "scenes" / scene_filename(1)).unlink()
+    with pytest.raises(DatasetNotFoundError, match=r"0 \(pending\).*1 \(file .* missing\)"):
+        SimGraspDataset(copy, split="train")
+    ds = SimGraspDataset(copy, split="train", skip_incomplete=True)
+    assert 0 not in ds.scene_ids and 1 not in ds.scene_ids
+
+
+def test_object_splits_rule_on_many_scenes():
+    rng = np.random.default_rng(3)
+    cats = [f"c{i}" for i in range(40)]
+    contents = {}
+    for sid in range(300):
+        objs = rng.integers(0, 400, size=rng.integers(1, 4))
+        contents[sid] = (frozenset(int(o) for o in objs),
+                         frozenset(cats[int(o) % 40] for o in objs))
+    sp = object_splits(contents, seed=0)
+    assert check_splits(contents, sp) == []
+    assert sorted(s for v in sp.values() for s in v) == list(range(300))
+    for name in ("train", "val", "test_seen", "test_similar", "test_novel"):
+        assert sp[name], name
+    assert sp == object_splits(contents, seed=0) and sp != object_splits(contents, seed=1)
+    broken = dict(sp, train=sp["train"] + sp["test_novel"][:1])
+    assert check_splits(contents, broken)
+
+
+def test_splits_cli_and_old_files(root, tmp_path, capsys):
+    copy = tmp_path / "old"
+    shutil.copytree(root, copy)
+    old = [int(x) for x in (copy / "splits" / "test.txt").read_text().split()]
+    assert SimGraspDataset(copy, split="test").scene_ids == old  # as generated: still read
+    assert main(["splits", str(copy), "--seed", "3"]) == 0
+    assert "train" in capsys.readouterr().out
+    names = sorted(p.stem for p in (copy / "splits").glob("*.txt"))
+    assert names == ["test_novel", "test_seen", "test_similar", "train", "unused", "val"]
+    assert json.loads((copy / "splits" / "scheme.json").read_text())["seed"] == 3
+    ids = [int(x) for p in (copy / "splits").glob("*.txt") for x in p.read_text().split()]
+    assert sorted(ids) == [0, 1, 2]
+    assert len(SimGraspDataset(copy, split="train")) > 0
+    make_splits(copy, scheme="range")
+    assert sorted(p.stem for p in (copy / "splits").glob("*.txt")) == ["test", "train", "val"]
+    assert main(["splits", str(tmp_path)]) == 2
+
+
+def test_docs_training_loop_runs(root):
+    text = DOCS.read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert "num_workers=2" in code and "collate_fn=" in code
+    code = code.replace('"data/demo"', repr(str(root)))
+    namespace: dict = {}
+    exec(compile(code, str(DOCS), "exec"), namespace)
+    assert namespace["steps"] > 0 and np.isfinite(namespace["last_loss"])

@@ -1,0 +1,129 @@
+"""Evaluation: submission checks, protocol, metrics, and the oracle consistency test (the
+dataset's own positive labels must score ≥ 95 % under re-simulation)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from simmees.cli import main
+from simmees.eval import metrics, protocol
+from simmees.eval.baselines import write_baseline
+from simmees.eval.evaluate import evaluate
+from simmees.eval.leaderboard import render
+from simmees.eval.submission import check_submission, load_frame, write_frame
+
+TINY = """preset = "demo"
+[scene]
+max_objects = 3
+[frames]
+frames_per_scene = 2
+fused_views = 3
+[frames.camera]
+width = 160
+height = 120
+[candidates]
+grasp_points_per_object = 5
+suction_points_per_object = 10
+grasp_rotations = 4
+grasp_standoffs = 1
+"""
+
+
+@pytest.fixture(scope="session")
+def eval_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("evaldata")
+    cfg = root / "tiny.toml"
+    cfg.write_text(TINY)
+    out = root / "data"
+    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "3",
+                 "--workers", "2"]) == 0
+    return out
+
+
+def test_p_at_k_divides_by_k():
+    pk = metrics.p_at_k([True, False, True], 5)
+    assert np.allclose(pk, [1, 0.5, 2 / 3, 0.5, 0.4])
+    f = metrics.frame_scores([True, True], 4)
+    assert f["success_at_1"] == 1 and np.isclose(f["ap"], f["ap_ceiling"])
+    assert metrics.frame_scores([])["ap"] == 0
+
+
+def test_nms_and_top_k():
+    R = np.eye(3)
+    poses = np.tile(np.eye(4), (3, 1, 1))
+    poses[1, :3, 3] = [0.01, 0, 0]      # near and same rotation as 0 -> suppressed
+    poses[2, :3, 3] = [0.01, 0, 0]
+    c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
+    poses[2, :3, :3] = R @ [[1, 0, 0], [0, c, -s], [0, s, c]]  # 90 deg away -> kept
+    keep = protocol.nms_grasps(poses, np.array([0.9, 0.8, 0.7]))
+    assert keep.tolist() == [0, 2]
+    pts = np.array([[0, 0, 0], [0.01, 0, 0], [0.05, 0, 0]])
+    assert protocol.nms_suction(pts, np.array([0.1, 0.9, 0.5])).tolist() == [1, 2]
+    top = protocol.select_top(np.arange(30.0), np.repeat([1, 2, 3], 10), per_object=4,
+                              per_frame=10)
+    assert len(top) == 10 and top[0] == 29 and np.bincount(np.repeat([1, 2, 3], 10)[top])[3] == 4
+
+
+def test_camera_to_world_roundtrip():
+    cam = np.eye(4)
+    cam[:3, 3] = [0.1, 0.2, 0.7]
+    row = np.zeros(17)
+    row[[0, 1, 3]] = 0.5, 0.05, 0.01
+    row[4:13] = np.eye(3).ravel()
+    row[13:16] = [0, 0, 0.3]
+    w = protocol.grasp_rows_to_world(row[None], cam)
+    assert np.allclose(w["poses"][0, :3, 3], [0.1, 0.2, 1.0]) and w["depths"][0] == 0.01
+
+
+def test_check_submission_flags_bad_files(eval_data, tmp_path):
+    pred = tmp_path / "pred"
+    good = np.zeros((1, 8))
+    good[0, 1:4] = [0, 0, -1]
+    good[0, 4:7] = [0, 0, 0.5]
+    write_frame(pred, "suction_15mm", 0, 0, good)
+    assert check_submission(pred, eval_data).ok
+    assert load_frame(pred, "suction_15mm", 0, 1).shape == (0, 8)
+    cm = good.copy()
+    cm[0, 4:7] = [0, 0, 50.0]
+    write_frame(pred, "suction_15mm", 0, 1, cm)
+    np.save(pred / "suction_15mm" / "scene_000000" / "frame_0009.npy", good)
+    (pred / "nosuchgripper").mkdir()
+    probs = "\n".join(check_submission(pred, eval_data).problems)
+    assert "centimetres" in probs and "has 2 frames" in probs and "unknown end effector" in probs
+    assert main(["check-submission", str(pred), "--data", str(eval_data)]) == 1
+
+
+def test_oracle_scores_near_100_and_cli(eval_data, tmp_path, capsys):
+    pred = tmp_path / "oracle"
+    counts = write_baseline("oracle", eval_data, pred, split="all")
+    assert sum(counts.values()) > 0, "tiny dataset without positives"
+    res = evaluate(pred, eval_data, split="all", out=tmp_path / "oracle.json", workers=2,
+                   method="oracle")
+    for ee, s in res["summary"]["per_end_effector"].items():
+        if s["predictions"] == 0:
+            continue
+        assert s["precision"] >= 0.95, (ee, s)
+        assert s["success_at_1_answered"] >= 0.95, (ee, s)
+        assert s["ap_norm"] >= 0.95, (ee, s)
+    saved = json.loads((tmp_path / "oracle.json").read_text())
+    assert saved["settings"]["dynamics"]["solver_iterations"] and saved["versions"]["pybullet"]
+    assert "modular" in saved["summary"]
+    # resumable: a second run reuses every frame
+    res2 = evaluate(pred, eval_data, split="all", out=tmp_path / "oracle.json", workers=1,
+                    method="oracle")
+    assert res2["seconds_per_frame_new"] is None
+    assert res2["summary"]["per_end_effector"] == res["summary"]["per_end_effector"]
+    # random baseline via the CLI, then the leaderboard
+    rnd = tmp_path / "random"
+    assert main(["-q", "baseline", "random", "--data", str(eval_data), "--out", str(rnd),
+                 "--split", "test"]) == 0
+    assert main(["-q", "evaluate", str(rnd), "--data", str(eval_data), "--split", "test",
+                 "--out", str(tmp_path / "random.json"), "--workers", "1"]) == 0
+    capsys.readouterr()
+    html = tmp_path / "lb.html"
+    assert main(["leaderboard", str(tmp_path / "oracle.json"), str(tmp_path / "random.json"),
+                 "--format", "html", "--out", str(html)]) == 0
+    assert "<table" in html.read_text() and "oracle" in html.read_text()
+    md = render([res], "md")
+    assert md.startswith("| method") and "modular S@1" in md

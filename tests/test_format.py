@@ -1,0 +1,171 @@
+"""The HDF5 format without a simulator: round trip, atomic writes, verify's problem reports."""
+
+import json
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from simmees.datasets.format import (
+    EffectorRecord,
+    SceneRecord,
+    read_scene,
+    scene_file_status,
+    scene_filename,
+    write_scene,
+)
+from simmees.datasets.manifest import new_manifest, read_split, write_manifest, write_splits
+from simmees.datasets.stats import collect_stats, format_table
+from simmees.datasets.verify import verify_dataset
+
+
+def _record(scene_id: int, k: int = 2, f: int = 2, m: int = 5, h: int = 12, w: int = 16):
+    rng = np.random.default_rng(scene_id)
+    pose = np.tile(np.eye(4), (k, 1, 1))
+    instances = {
+        "instance_id": np.arange(1, k + 1, dtype=np.int32),
+        "object_id": np.arange(k, dtype=np.int32), "name": np.array(["box"] * k),
+        "category": np.array(["boxes"] * k), "category_id": np.ones(k, np.uint16),
+        "level": np.full(k, 2, np.int8), "scale": np.ones(k), "mass": np.full(k, 0.1),
+        "friction": np.full(k, 0.5), "pose": pose,
+    }
+    frames = {
+        "rgb": rng.integers(0, 255, (f, h, w, 3), dtype=np.uint8),
+        "depth": rng.random((f, h, w), dtype=np.float32),
+        "instance_mask": rng.integers(0, k + 1, (f, h, w)).astype(np.uint16),
+        "semantic_mask": np.ones((f, h, w), np.uint16),
+        "K": np.tile(np.eye(3), (f, 1, 1)), "cam_pose": np.tile(np.eye(4), (f, 1, 1)),
+        "viewpoint": np.ones((f, 3)), "light_position": np.ones((f, 3)),
+        "light_radius": np.ones(f), "light_intensity": np.ones(f),
+        "light_temperature": np.ones(f), "light_rgb": np.ones((f, 3)),
+        "light_color": np.array(["daylight_led"] * f), "boxes_2d": np.zeros((f, k, 4), np.int32),
+        "visible_pixels": np.zeros((f, k), np.int32), "box3d_center": np.zeros((k, 3)),
+        "box3d_extents": np.ones((k, 3)), "box3d_rotation": np.tile(np.eye(3), (k, 1, 1)),
+        "instance_ids": np.arange(1, k + 1, dtype=np.int32),
+        "semantic_ids": np.ones(k, np.uint16),
+    }
+    cloud = {"points": np.zeros((7, 3), np.float32), "normals": np.zeros((7, 3), np.float32),
+             "instance_ids": np.ones(7, np.int32)}
+    stages = {"approach": np.array([1, 1, 0, 1, 1], np.int8),
+              "seal": np.array([1, 0, 0, 1, 1], np.int8),
+              "seal_dexnet": np.array([1, 1, 0, 1, 1], np.int8)}
+    ran = (stages["approach"] == 1) & (stages["seal_dexnet"] == 1)
+    stages["dynamics"] = np.where(ran, np.array([1, 0, -1, 1, 0]), -1).astype(np.int8)
+    stages["dynamics_single"] = np.where(
+        (stages["approach"] == 1) & (stages["seal"] == 1), 1, -1).astype(np.int8)
+    passed = (stages["approach"] == 1) & (stages["seal"] == 1)
+    diag = {"reason": np.where(ran, "success", ""), "lift": np.where(ran, 0.2, np.nan)}
+    single = {"reason": np.where(passed, "success", ""), "lift": np.where(passed, 0.2, np.nan)}
+    ee = EffectorRecord(
+        kind="suction",
+        candidates={"poses": np.tile(np.eye(4), (m, 1, 1)), "widths": np.zeros(m),
+                    "depths": np.zeros(m), "instance_ids": np.ones(m, np.int32),
+                    "points": np.zeros((m, 3)), "normals": np.zeros((m, 3))},
+        stages=stages, label=(passed & (stages["dynamics"] == 1)).astype(np.int8),
+        dynamics=diag, dynamics_single=single, extra={"seal_reason": np.zeros(m, np.int8)},
+    )
+    return SceneRecord(scene_id, 0, "abc123", "lib42", instances, frames, cloud,
+                       {"suction_15mm": ee}, meta={"renderer": "tiny"}, package_version="0.1.0")
+
+
+def _dataset(root, n=2):
+    (root / "scenes").mkdir(parents=True)
+    man = new_manifest({"end_effectors": ["suction_15mm"], "ablations": True}, "abc123", 0,
+                       "lib42", n, "0.1.0")
+    for sid in range(n):
+        rec = _record(sid)
+        write_scene(root / "scenes" / scene_filename(sid), rec)
+        man["scenes"][str(sid)] = {"status": "complete", "candidates": {"suction_15mm": 5},
+                                   "positives": {"suction_15mm": int(rec.end_effectors[
+                                       "suction_15mm"].label.sum())}}
+    write_manifest(root, man)
+    write_splits(root, n)
+    return man
+
+
+def test_round_trip_and_layout(tmp_path):
+    rec = _record(3)
+    path = write_scene(tmp_path / scene_filename(3), rec)
+    assert path.name == "scene_000003.h5" and not list(tmp_path.glob("*.tmp*"))
+    back = read_scene(path)
+    for key, value in rec.frames.items():
+        assert np.array_equal(back.frames[key], value), key
+        assert back.frames[key].dtype == value.dtype or value.dtype.kind == "U"
+    ee, ee2 = rec.end_effectors["suction_15mm"], back.end_effectors["suction_15mm"]
+    for key in ee.stages:
+        assert np.array_equal(ee.stages[key], ee2.stages[key])
+    assert np.array_equal(ee2.dynamics["lift"], ee.dynamics["lift"], equal_nan=True)
+    assert list(back.instances["name"]) == ["box", "box"] and back.meta == {"renderer": "tiny"}
+    with h5py.File(path) as f:
+        assert f["frames/rgb"].chunks == (1, 12, 16, 3)
+        assert f["frames/depth"].compression == "lzf"
+        assert bool(f.attrs["complete"])
+    no_images = read_scene(path, frames=False)
+    assert "rgb" not in no_images.frames and "cam_pose" in no_images.frames
+
+
+def test_status_incomplete_and_stale(tmp_path):
+    path = write_scene(tmp_path / "s.h5", _record(0))
+    assert scene_file_status(path, "abc123") == "complete"
+    assert scene_file_status(path, "other") == "stale"
+    assert scene_file_status(tmp_path / "none.h5") == "missing"
+    with h5py.File(path, "r+") as f:
+        f.attrs["complete"] = False
+    assert scene_file_status(path) == "incomplete"
+    with pytest.raises(ValueError, match="not complete"):
+        read_scene(path)
+    data = (tmp_path / "s.h5").read_bytes()
+    (tmp_path / "t.h5").write_bytes(data[: len(data) // 3])
+    assert scene_file_status(tmp_path / "t.h5") == "incomplete"
+
+
+def test_failed_write_leaves_old_file(tmp_path, monkeypatch):
+    path = write_scene(tmp_path / "s.h5", _record(0))
+    before = path.read_bytes()
+    bad = _record(0)
+    bad.frames["rgb"] = object()  # h5py cannot store it: the write fails midway
+    with pytest.raises(TypeError):
+        write_scene(path, bad)
+    assert path.read_bytes() == before and not list(tmp_path.glob("*.tmp*"))
+
+
+def test_verify_and_stats(tmp_path):
+    _dataset(tmp_path / "d")
+    rep = verify_dataset(tmp_path / "d")
+    assert rep.ok, rep.problems
+    assert rep.scenes_ok == 2 and rep.candidates == {"suction_15mm": 10}
+    assert read_split(tmp_path / "d", "train") == [0, 1]  # val, test empty for 2 scenes
+    with pytest.raises(ValueError, match="valid splits: test, train, val"):
+        read_split(tmp_path / "d", "nope")
+    stats = collect_stats(tmp_path / "d")
+    table = format_table(stats)
+    assert "Sim-Suction-DexNetModel" in table and "Sim-Suction-SingleObjectDynamics" in table
+    main = [r for r in stats.rows if r.method == "Sim-Suction"][0]
+    assert (main.candidates, main.collision, main.seal, main.simulated) == (10, 8, 6, 6)
+    assert stats.levels == {1: 0, 2: 4, 3: 0}
+
+
+def test_verify_reports_problems(tmp_path):
+    root = tmp_path / "d"
+    man = _dataset(root, n=3)
+    (root / "scenes" / scene_filename(2)).unlink()
+    with h5py.File(root / "scenes" / scene_filename(1), "r+") as f:
+        f["end_effectors/suction_15mm/label"][0] = 0  # disagrees with the stages now
+        f["frames/K"][0, 0, 0] = np.nan
+    man["config_hash"] = "zzz"
+    (root / "manifest.json").write_text(json.dumps(man))
+    rep = verify_dataset(root)
+    text = "\n".join(rep.problems)
+    assert not rep.ok and rep.scenes_ok == 0
+    assert "scene_000002.h5: missing" in text and "NaN" in text and "label" in text
+    assert "config_hash" in text
+
+
+def test_readers_do_not_import_the_simulator():
+    code = ("import sys, simmees.datasets.format, simmees.datasets.verify, "
+            "simmees.datasets.stats, simmees.datasets.manifest; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pybullet', 'open3d') "
+            "or m.startswith('simmees.generation')]; print(bad); assert not bad")
+    subprocess.run([sys.executable, "-c", code], check=True)
