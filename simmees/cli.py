@@ -374,7 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     def generate_options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--workers", type=int, help="worker processes (default: the CPU cores)")
 
-    p = sub.add_parser("demo", help="generate, verify-ready, the demo dataset and print stats")
+    p = sub.add_parser(
+        "demo", help="the main job: generate the demo dataset, print its stats, score baselines")
     p.add_argument("--out", default="demo_data")
     p.add_argument("--force", action="store_true")
     generate_options(p)

@@ -43,7 +43,8 @@ def test_scenes_write_resume_and_refuse_another_config(tmp_path, capsys):
 def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     assert main(["scenes", "--out", str(tmp_path / "x"), "--scenes", "-1"]) == 2
     assert "--scenes must be a positive number" in capsys.readouterr().err
-    assert main(["scenes", "--out", str(tmp_path / "x"), "--config", str(tmp_path / "no.toml")]) == 2
+    missing = str(tmp_path / "no.toml")
+    assert main(["scenes", "--out", str(tmp_path / "x"), "--config", missing]) == 2
     assert "cannot read config file" in capsys.readouterr().err
     assert main(["scenes", "--out", str(tmp_path / "x"), "--preset", "huge"]) == 2
     assert "valid presets" in capsys.readouterr().err

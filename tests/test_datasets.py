@@ -339,3 +339,16 @@ def test_docs_training_loop_runs(root):
     namespace: dict = {}
     exec(compile(code, str(DOCS), "exec"), namespace)
     assert namespace["steps"] > 0 and np.isfinite(namespace["last_loss"])
+
+
+def test_verify_accepts_regenerated_splits_and_catches_broken_ones(root, tmp_path):
+    """`simmees verify` used to flag every dataset re-split by `simmees splits`."""
+    from simmees.datasets.verify import verify_dataset
+
+    copy = tmp_path / "resplit"
+    shutil.copytree(root, copy)
+    make_splits(copy, scheme="objects", seed=0)
+    assert not [p for p in verify_dataset(copy).problems if p.startswith("splits")]
+    train = (copy / "splits" / "train.txt").read_text()
+    (copy / "splits" / "val.txt").write_text(train)  # the same scenes in two splits
+    assert any("more than one split" in p for p in verify_dataset(copy).problems)

@@ -6,7 +6,9 @@ loads as a compound of convex hulls, like pybullet_data's ``duck_vhacd.obj``.  I
 with V-HACD 4 (``vhacdx``) on first use and stored as
 ``cache_dir()/vhacd/<mesh_hash>-<params key>.obj``
 (written to a temporary name, then renamed), so later runs and other processes pay nothing.
-Nearly convex meshes (volume / hull volume > ``CONVEX_RATIO``) skip V-HACD and store their hull.
+Nearly convex meshes (volume / hull volume > ``CONVEX_RATIO``) skip V-HACD and store their hull;
+objects made of convex pieces (``asset.pieces_factory``, e.g. pybullet_data's random blobs) store
+those pieces, an exact decomposition.
 """
 
 from __future__ import annotations
@@ -101,8 +103,12 @@ def decomposition_path(asset: ObjectAsset) -> Path:
     """Path of ``asset``'s cached convex decomposition OBJ (computed on first call)."""
     folder = cache_dir() / "vhacd"
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{asset.mesh_hash}-{PARAMS_KEY}.obj"
+    exact = asset.pieces_factory is not None
+    path = folder / f"{asset.mesh_hash}-{'source' if exact else PARAMS_KEY}.obj"
     if path.is_file():
+        return path
+    if exact:  # the object is a union of convex pieces: they are its exact decomposition
+        _write_pieces(asset.pieces_factory(), path)
         return path
     mesh = asset.mesh
     hull = mesh.convex_hull

@@ -73,6 +73,9 @@ class ObjectRecipe:
     nominal_level: int | None
     source: str
     factory: Callable[[], trimesh.Trimesh] = field(repr=False, compare=False)
+    #: exact convex pieces (object frame) when the source is made of them; else V-HACD is used
+    pieces_factory: Callable[[], list[trimesh.Trimesh]] | None = field(
+        default=None, repr=False, compare=False)
 
 
 @dataclass(eq=False)
@@ -104,6 +107,8 @@ class ObjectAsset:
     friction_scale: float = 1.0
     source: str = ""
     mesh_factory: Callable[[], trimesh.Trimesh] | None = field(default=None, repr=False)
+    #: exact convex pieces (object frame) for sources made of them (see ``decomposition``)
+    pieces_factory: Callable[[], list[trimesh.Trimesh]] | None = field(default=None, repr=False)
     _mesh: trimesh.Trimesh | None = field(default=None, repr=False)
     _volume: float | None = field(default=None, repr=False)
 
@@ -395,6 +400,7 @@ def _builtin_library() -> ObjectLibrary:
                 friction_scale=mat.friction_scale,
                 source=r.source,
                 mesh_factory=r.factory,
+                pieces_factory=r.pieces_factory,
                 _volume=float(m["volume"]),
             )
         )

@@ -20,7 +20,7 @@ from simmees.assets.library import ObjectRecipe, finalize_mesh
 
 log = logging.getLogger(__name__)
 
-__all__ = ["NAMED", "data_path", "load", "recipes", "RANDOM_URDF_SCALE"]
+__all__ = ["NAMED", "data_path", "load", "load_pieces", "recipes", "RANDOM_URDF_SCALE"]
 
 SIZE_MIN = 0.03  # metres
 SIZE_MAX = 0.25
@@ -70,6 +70,45 @@ def _merge(mesh: trimesh.Trimesh, convex_pieces: bool = False) -> trimesh.Trimes
     return trimesh.util.concatenate(list(parts))
 
 
+def _load_with_pieces(
+    relpath: str,
+    scale: tuple[float, float, float],
+    size: float | None,
+    convex_pieces: bool,
+) -> tuple[trimesh.Trimesh, list[trimesh.Trimesh] | None]:
+    mesh = trimesh.load(data_path() / relpath, force="mesh", process=True)
+    if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces):
+        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)  # drop UV seams
+        mesh.update_faces(np.isfinite(mesh.triangles).all(axis=(1, 2)))
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"pybullet_data/{relpath}: no triangles")
+    pieces = _hulls(mesh) if convex_pieces else None
+    mesh = _merge(mesh, convex_pieces)
+    transform = np.diag([*np.asarray(scale, dtype=np.float64), 1.0])
+    mesh.apply_transform(transform)
+    longest = float(mesh.extents.max())
+    target = size if size is not None else float(np.clip(longest, SIZE_MIN, SIZE_MAX))
+    mesh.apply_scale(target / longest)
+    transform = np.diag([target / longest] * 3 + [1.0]) @ transform
+    final = finalize_mesh(mesh)
+    if pieces is not None:  # the same scaling and re-centring as the mesh
+        transform[:3, 3] = final.bounds.mean(axis=0) - mesh.bounds.mean(axis=0)
+        pieces = [p.copy().apply_transform(transform) for p in pieces]
+    return final, pieces
+
+
+def _hulls(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
+    hulls = []
+    for part in mesh.split(only_watertight=False):
+        try:
+            hull = part.convex_hull
+        except Exception:  # noqa: BLE001 - flat sliver: drop it
+            continue
+        if hull.volume > 0:
+            hulls.append(hull)
+    return hulls
+
+
 def load(
     relpath: str,
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
@@ -79,18 +118,19 @@ def load(
     """Load ``pybullet_data/<relpath>``, scale per axis, then to longest side ``size`` (metres);
     clamp the longest side to [SIZE_MIN, SIZE_MAX]; centre on the centre of mass.
     ``convex_pieces``: the file is a set of convex pieces (random_urdfs, V-HACD output)."""
-    mesh = trimesh.load(data_path() / relpath, force="mesh", process=True)
-    if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces):
-        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)  # drop UV seams
-        mesh.update_faces(np.isfinite(mesh.triangles).all(axis=(1, 2)))
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"pybullet_data/{relpath}: no triangles")
-    mesh = _merge(mesh, convex_pieces)
-    mesh.apply_scale(np.asarray(scale, dtype=np.float64))
-    longest = float(mesh.extents.max())
-    target = size if size is not None else float(np.clip(longest, SIZE_MIN, SIZE_MAX))
-    mesh.apply_scale(target / longest)
-    return finalize_mesh(mesh)
+    return _load_with_pieces(relpath, scale, size, convex_pieces)[0]
+
+
+def load_pieces(
+    relpath: str,
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    size: float | None = None,
+) -> list[trimesh.Trimesh]:
+    """The convex pieces a convex-piece file is made of, in the frame of :func:`load`'s mesh:
+    an exact decomposition for physics (their union is the mesh)."""
+    pieces = _load_with_pieces(relpath, scale, size, True)[1]
+    assert pieces is not None
+    return pieces
 
 
 _BLOB_MATERIALS = ("plastic", "wood", "rubber", "ceramic", "metal", "foam")
@@ -115,6 +155,7 @@ def recipes(rng: np.random.Generator) -> list[ObjectRecipe]:
                 nominal_level=2,
                 source=f"pybullet_data:{rel}?scale={s}",
                 factory=partial(load, rel, (s, s, s), None, True),
+                pieces_factory=partial(load_pieces, rel, (s, s, s), None),
             )
         )
     for rel, name, category, size, material, axis_scale in NAMED:

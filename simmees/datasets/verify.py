@@ -177,6 +177,36 @@ def verify_scene_file(
         return problems, counts, int(dims.get("F", 0))
 
 
+def _split_problems(root: Path, n: int) -> list[str]:
+    """Splits written by ``generate`` (contiguous ranges) or by ``simmees splits`` (its
+    ``scheme.json`` says which rule they obey)."""
+    import json
+
+    scheme_file = root / "splits" / "scheme.json"
+    if scheme_file.exists():
+        from simmees.datasets.splits import check_splits, scene_contents
+
+        record = json.loads(scheme_file.read_text())
+        splits = {}
+        for name in record.get("counts", {}):
+            p = root / "splits" / f"{name}.txt"
+            if not p.exists():
+                return [f"splits/{name}.txt missing (listed in splits/scheme.json)"]
+            splits[name] = [int(x) for x in p.read_text().split()]
+        bad = [s for ids in splits.values() for s in ids if not 0 <= s < n]
+        if bad:
+            return [f"splits name scene ids outside 0..{n - 1}: {bad[:5]}"]
+        if record.get("scheme") == "objects":
+            return [f"splits: {p}" for p in check_splits(scene_contents(root), splits)]
+        return []
+    problems = []
+    for name, ids in split_ids(n).items():
+        p = root / "splits" / f"{name}.txt"
+        if not p.exists() or [int(x) for x in p.read_text().split()] != ids:
+            problems.append(f"splits/{name}.txt missing or not the expected scene ids")
+    return problems
+
+
 def verify_dataset(root: str | Path) -> VerifyReport:
     """Check a dataset folder (manifest, splits, every scene); see :class:`VerifyReport`."""
     root = Path(root)
@@ -187,10 +217,7 @@ def verify_dataset(root: str | Path) -> VerifyReport:
         rep.problems.append(f"manifest: {exc}")
         return rep
     n = int(manifest.get("num_scenes", 0))
-    for name, ids in split_ids(n).items():
-        p = root / "splits" / f"{name}.txt"
-        if not p.exists() or [int(x) for x in p.read_text().split()] != ids:
-            rep.problems.append(f"splits/{name}.txt missing or not the expected scene ids")
+    rep.problems.extend(_split_problems(root, n))
     for sid in range(n):
         entry = manifest.get("scenes", {}).get(str(sid), {})
         path = root / "scenes" / scene_filename(sid)
