@@ -127,3 +127,22 @@ def test_oracle_scores_near_100_and_cli(eval_data, tmp_path, capsys):
     assert "<table" in html.read_text() and "oracle" in html.read_text()
     md = render([res], "md")
     assert md.startswith("| method") and "modular S@1" in md
+
+
+def test_heuristic_pair_search_memory_is_bounded():
+    """All antipodal pairs of a 20k-point cloud within the 2F-140's opening took 12 GB."""
+    import tracemalloc
+
+    from simmees.assets import get_end_effector
+    from simmees.eval.baselines import heuristic_rows
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-0.1, 0.1, size=(20000, 2))
+    p = np.column_stack([xy, np.full(len(xy), 0.6)])  # a table-top patch 0.6 m from the camera
+    n = np.tile([0.0, 0.0, -1.0], (len(p), 1))
+    tracemalloc.start()
+    rows = heuristic_rows(get_end_effector("robotiq_2f140"), p, n, 50, rng)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert rows.shape[1] == 17
+    assert peak < 300e6, f"peak {peak / 1e6:.0f} MB"

@@ -32,6 +32,8 @@ __all__ = ["BASELINES", "frame_cloud", "random_rows", "heuristic_rows", "oracle_
            "grasp_rows", "suction_rows", "write_baseline"]
 
 BASELINES = ("random", "heuristic", "oracle")
+#: cloud points the parallel-jaw heuristic searches for antipodal pairs
+MAX_PAIR_POINTS = 1500
 
 
 def frame_cloud(depth: np.ndarray, K: np.ndarray, cam_pose: np.ndarray, ground: float = 0.004,
@@ -131,11 +133,14 @@ def heuristic_rows(ee: EndEffector, p: np.ndarray, n: np.ndarray, count: int,
     if ee.is_suction:
         score = flat * facing[cand]
         return suction_rows(score, p[cand], n[cand])
-    # antipodal pairs within the opening: n_i · n_j < −cos 20°, the line between them along n
-    pairs = tree.query_pairs(ee.spec.max_width * 0.9, output_type="ndarray")
+    # antipodal pairs within the opening: n_i · n_j < −cos 20°, the line between them along n.
+    # Searched on a subsample: all pairs of a 20k-point cloud within a 14 cm opening are ~10^8
+    # (gigabytes); MAX_PAIR_POINTS points bound them to ~10^6.
+    sub = np.sort(rng.choice(len(p), min(len(p), MAX_PAIR_POINTS), replace=False))
+    pairs = cKDTree(p[sub]).query_pairs(ee.spec.max_width * 0.9, output_type="ndarray")
     rows = []
     if len(pairs):
-        a, b = pairs[:, 0], pairs[:, 1]
+        a, b = sub[pairs[:, 0]], sub[pairs[:, 1]]
         d = p[b] - p[a]
         dist = np.linalg.norm(d, axis=1)
         ok = dist > 0.01
