@@ -48,8 +48,16 @@ def silence_stdout():
             yield
     finally:
         sys.stdout.flush()
+        _flush_c_stdout()  # C's own buffer (full-buffered on a pipe) must drain into /dev/null
         os.dup2(saved, fd)
         os.close(saved)
+
+
+def _flush_c_stdout() -> None:
+    import ctypes
+
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
 
 
 def connect(egl: bool = False) -> tuple[int, bool]:

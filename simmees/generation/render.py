@@ -17,6 +17,7 @@ Shadows default to off: they cost more CPU than the rest of a frame (docs/frames
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import logging
 import os
@@ -119,7 +120,8 @@ def build_render_world(
 
     colors = dict(colors or instance_colors(scene))
     c = client
-    pb.resetSimulation(physicsClientId=c)
+    with physics.silence_stdout():  # a reset re-creates the EGL context, which prints from C
+        pb.resetSimulation(physicsClientId=c)
     world = RenderWorld(client=c)
     for inst in scene.instances:
         vis = pb.createVisualShape(
@@ -134,6 +136,16 @@ def build_render_world(
             0, -1, vis, pos, quat, physicsClientId=c
         )
     return world
+
+
+@atexit.register
+def _close_clients() -> None:
+    # unloading the EGL plugin at exit prints "Destroy EGL OpenGL window." from C
+    with physics.silence_stdout():
+        for client in _CLIENTS.values():
+            if client >= 0:
+                physics.disconnect(client)
+    _CLIENTS.clear()
 
 
 def renderer_client(renderer: str = "auto") -> tuple[int, str]:
@@ -179,11 +191,13 @@ def rasterize(
         K = np.array(K, dtype=np.float64)
         K[0, 2] -= 0.5
         K[1, 2] += 0.5
-    _, _, _, dep, seg = pb.getCameraImage(
-        width, height, view_matrix(cam_pose), projection_matrix(K, width, height, near, far),
-        renderer=pb.ER_BULLET_HARDWARE_OPENGL, flags=pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
-        physicsClientId=world.client,
-    )
+    # the EGL plugin prints its GL vendor strings from C on the first image after a reset
+    with physics.silence_stdout():
+        _, _, _, dep, seg = pb.getCameraImage(
+            width, height, view_matrix(cam_pose), projection_matrix(K, width, height, near, far),
+            renderer=pb.ER_BULLET_HARDWARE_OPENGL,
+            flags=pb.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX, physicsClientId=world.client,
+        )
     depth = linearize_depth(np.asarray(dep).reshape(height, width), near, far)
     seg = np.asarray(seg, dtype=np.int64).reshape(height, width)
     body = np.where(seg >= 0, seg & ((1 << 24) - 1), -1).astype(np.int32)
