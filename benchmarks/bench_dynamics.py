@@ -15,6 +15,7 @@ fidelity (``DynamicsConfig(fast=False)``) and the fast path; the script prints t
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -54,9 +55,11 @@ def sky_cloud(scene: Scene, library: ObjectLibrary, rng: np.random.Generator, pe
     return p[ok], n[ok], ids[ok]
 
 
-def run_scene(job: tuple[int, int, int]) -> dict:
-    """One scene: generate, sample candidates, run full + fast trials; timings and verdicts."""
-    scene_id, k, per_scene = job
+def run_scene(job: tuple) -> dict:
+    """One scene: generate, sample candidates, run full + fast trials (and each extra fast
+    ``variant``: name -> DynamicsConfig overrides); timings and verdicts."""
+    scene_id, k, per_scene, *rest = job
+    variants = rest[0] if rest else {}
     lib = ObjectLibrary.builtin()
     rng = np.random.default_rng(scene_id)
     t0 = time.perf_counter()
@@ -87,7 +90,23 @@ def run_scene(job: tuple[int, int, int]) -> dict:
             res[fast] = simulate_grasps(scene, lib, ee, cand.poses,
                                         config=DynamicsConfig(fast=fast), **kw)
             res[f"cpu_{fast}"] = time.process_time() - c0
-        out["runs"].append({
+        var = {}
+        for vname, over in variants.items():
+            over = dict(over)
+            # "_reverse": run the candidates in reverse order (an order-independence check)
+            o = np.arange(len(cand))[::-1] if over.pop("_reverse", False) else np.arange(len(cand))
+            kv = {a: np.asarray(b)[o] for a, b in kw.items()}
+            c0 = time.process_time()
+            r = simulate_grasps(scene, lib, ee, cand.poses[o],
+                                config=DynamicsConfig(fast=True, **over), **kv)
+            inv = np.argsort(o)
+            r.success, r.reason, r.steps = r.success[inv], r.reason[inv], r.steps[inv]
+            var[vname] = {"cpu": time.process_time() - c0, "ok": r.success.tolist(),
+                          "reason": r.reason.tolist(), "steps": float(r.steps.mean())
+                          if len(cand) else 0.0}
+        out["runs"].append({"variants": var, "steps_full": float(res[False].steps.mean())
+                            if len(cand) else 0.0,
+                            "steps_fast": float(res[True].steps.mean()) if len(cand) else 0.0,
             "ee": name, "n": len(cand), "cpu_full": res["cpu_False"], "cpu_fast": res["cpu_True"],
             "full": res[False].success.tolist(), "fast": res[True].success.tolist(),
             "full_reason": res[False].reason.tolist(), "fast_reason": res[True].reason.tolist(),
@@ -102,9 +121,13 @@ def main() -> None:
     ap.add_argument("--per-scene", type=int, default=40, help="candidates per scene (half each)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--first-scene", type=int, default=0)
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
+                    help='extra fast-path config to time and check against full fidelity, e.g. '
+                         '\'iter20={"solver_iterations": 20}\' (repeatable)')
     args = ap.parse_args()
+    variants = {v.split("=", 1)[0]: json.loads(v.split("=", 1)[1]) for v in args.variant}
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene)
+    jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene, variants)
             for s in range(args.scenes)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
@@ -135,6 +158,38 @@ def main() -> None:
                             for ee in (GRIPPER, CUP) if (k, ee, fast) in stats)
             print(f"  {k:2d}-object scenes, {'fast' if fast else 'full'}: {n / t:6.2f} trials/s "
                   f"({n} trials, {t / n * 1000:.0f} ms each; {per})")
+    for vname in variants:
+        va = vt = 0
+        print(f"variant {vname} {variants[vname]}:")
+        for k in sorted({key[0] for key in stats}, reverse=True):
+            n = t = 0
+            per = []
+            for ee in (GRIPPER, CUP):
+                rs = [r for sc in scenes if sc["k_drawn"] == k for r in sc["runs"]
+                      if r["ee"] == ee]
+                ne, te = sum(r["n"] for r in rs), sum(r["variants"][vname]["cpu"] for r in rs)
+                if ne:
+                    per.append(f"{ee} {ne / te:.2f}/s")
+                n, t = n + ne, t + te
+            print(f"  {k:2d}-object scenes: {n / t:6.2f} trials/s ({t / n * 1000:.0f} ms each; "
+                  f"{', '.join(per)})")
+        for sc in scenes:
+            for r in sc["runs"]:
+                v = r["variants"][vname]
+                same = np.array(r["full"]) == np.array(v["ok"])
+                va, vt = va + int(same.sum()), vt + len(same)
+                for i in np.flatnonzero(~same):
+                    log.info("  %s scene %d %s #%d: full=%s variant=%s", vname, sc["scene"],
+                             r["ee"], i, r["full_reason"][i], v["reason"][i])
+        vs = [sum(r["variants"][vname]["ok"][i] == r["fast"][i] for i in range(r["n"]))
+              for sc in scenes for r in sc["runs"]]
+        print(f"  agreement with full fidelity: {va}/{vt} = {100.0 * va / max(vt, 1):.1f} %; "
+              f"with the default fast path: {sum(vs)}/{vt}")
+    for sc in scenes:
+        for r in sc["runs"]:
+            log.info("scene %d %s mean steps: full %.0f fast %.0f %s", sc["scene"], r["ee"],
+                     r["steps_full"], r["steps_fast"],
+                     {k: round(v["steps"]) for k, v in r["variants"].items()})
     print(f"fast-path label agreement: {agree}/{total} = {100.0 * agree / max(total, 1):.1f} % "
           f"over {len(scenes)} scenes; wall {time.perf_counter() - t0:.0f} s")
 

@@ -5,9 +5,11 @@
 Generates (or reuses ``--data``) a small dataset with the demo preset (``--objects`` per pile,
 1 scene, 320 × 240 frames, dense candidates), then writes a submission holding, per frame and end
 effector, every stored candidate of the visible objects with a random score (a mix of positives
-and negatives, ≥ 50 per frame where the scene has them) and evaluates it on one worker twice:
-the fast dynamics path (the dataset's config, as used for labels) and, as the in-run reference,
-the full-fidelity trial path (``dynamics.fast = false``, no freezing, no early stop). Prints
+and negatives, ≥ 50 per frame where the scene has them) and evaluates it on one worker three times:
+the fast dynamics path with every trial world rebuilt per frame and end effector (the former
+evaluator, ``REUSE_TRIAL_WORLDS = False``), the fast path with each scene's worlds kept between
+frames (the default; verdicts must be identical) and, as the in-run reference, the full-fidelity
+trial path (``dynamics.fast = false``, no freezing, no early stop). Prints
 seconds per frame (all four end effectors, analytic checks + dynamics) next to the authors'
 quoted > 8.6 s per frame (their suction evaluation, analytic checks only: > 24 h / 10,000 frames).
 Target: ≤ 5 s per frame per core.
@@ -28,6 +30,7 @@ import numpy as np
 from simmees.cli import main as cli
 from simmees.datasets.format import read_scene, scene_filename
 from simmees.datasets.manifest import read_manifest
+from simmees.eval import evaluate as evaluate_mod
 from simmees.eval.baselines import grasp_rows, suction_rows
 from simmees.eval.evaluate import evaluate
 from simmees.eval.submission import write_frame
@@ -100,8 +103,13 @@ def main() -> None:
     man = read_manifest(ref)
     man["config"]["dynamics"]["fast"] = False
     (ref / "manifest.json").write_text(json.dumps(man))
-    rows = []
-    for label, d in (("fast path (labels' config)", data), ("full fidelity (no freezing)", ref)):
+    rows, success = [], {}
+    runs = (("fast, worlds rebuilt per frame", data, False),
+            ("fast path (labels' config)", data, True),
+            ("full fidelity (no freezing)", ref, True))
+    evaluate(pred, data, split="all", workers=1, max_frames=1)   # untimed: lazy imports, caches
+    for label, d, reuse in runs:
+        evaluate_mod.REUSE_TRIAL_WORLDS = reuse
         t = time.process_time()
         w = time.perf_counter()
         res = evaluate(pred, d, split="all", workers=1)
@@ -110,9 +118,12 @@ def main() -> None:
         trials = sum(1 for r in res["frames"] for x in r["reasons"]
                      if x not in ("analytic", "no_object"))
         preds = sum(len(r["success"]) for r in res["frames"])
+        success[label] = [r["success"] for r in res["frames"]]
         rows.append((label, wall / n, cpu / n, preds / n, trials / n,
                      {e: round(v["precision"], 3) for e, v in
                       res["summary"]["per_end_effector"].items()}))
+    evaluate_mod.REUSE_TRIAL_WORLDS = True
+    same = success[runs[0][0]] == success[runs[1][0]]
     print(f"pile of {args.objects} objects, {n} frames, 4 end effectors; positives share of the "
           f"submission {share}")
     print(f"{'path':<30} {'s/frame wall':>12} {'s/frame CPU':>12} {'preds/frame':>12} "
@@ -122,6 +133,7 @@ def main() -> None:
     ref_s = "> " + format(AUTHORS_S_PER_FRAME, ".1f")
     print(f"{'authors (suction, analytic only)':<30} {ref_s:>12}")
     print("target: <= 5 s per frame per core")
+    print(f"verdicts with reused worlds identical to rebuilt: {same}")
     shutil.rmtree(tmp, ignore_errors=True)
 
 

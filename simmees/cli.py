@@ -3,7 +3,8 @@
 Verbs so far: ``demo`` (generate the demo dataset), ``generate`` (the full pipeline into an HDF5
 dataset folder), ``verify``, ``stats``, ``scenes`` (drop and settle scenes only), ``objects``
 (list / import), ``config`` (show / save a preset), and evaluation: ``check-submission``,
-``evaluate``, ``baseline``, ``leaderboard``. Library code logs; this module prints.
+``evaluate``, ``baseline``, ``leaderboard``; the paper's study and pictures: ``ablation``,
+``show``, ``corner-cases``. Library code logs; this module prints.
 """
 
 from __future__ import annotations
@@ -231,6 +232,56 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_ablation(args: argparse.Namespace) -> int:
+    """The paper's Table II study (simmees.eval.ablation): generate, rates, full-fidelity reruns."""
+    from simmees.eval.ablation import render_markdown, run_ablation, splice_doc
+
+    if args.scenes < 1:
+        raise CliError(f"--scenes must be a positive number of scenes, got {args.scenes}")
+    base = None
+    if args.config:
+        from simmees.config import get_preset, load_config
+
+        base = load_config(args.config, base=get_preset(args.preset))
+    command = f"simmees ablation --out {args.out} --scenes {args.scenes}" + (
+        f" --config {args.config}" if args.config else "") + (
+        f" --sample {args.sample}" if args.sample != 30 else "")
+    rep = run_ablation(args.out, scenes=args.scenes, cfg=base, workers=args.workers,
+                       sample=args.sample, seed=args.seed, progress=not args.quiet,
+                       command=command)
+    text = render_markdown(rep)
+    print(text)
+    if args.doc:
+        print(f"wrote {splice_doc(args.doc, text)}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    """One frame as a PNG: RGB + outlines + grasps, depth, segmented cloud (simmees.eval.show)."""
+    from simmees.eval.show import show_frame
+
+    if not (Path(args.dir) / "manifest.json").exists():
+        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    try:
+        path = show_frame(args.dir, args.scene, args.frame, args.out,
+                          end_effector=args.end_effector, max_grasps=args.max_grasps)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_corner_cases(args: argparse.Namespace) -> int:
+    """The paper's Fig. 6 corner cases with both seal models' verdicts, rendered to PNGs."""
+    from simmees.eval.corner_cases import evaluate_cases, render_cases, verdict_table
+
+    results = evaluate_cases()
+    print(verdict_table(results))
+    for path in render_cases(results, args.out):
+        print(f"wrote {path}")
+    return 0
+
+
 def _generate_cfg(args: argparse.Namespace):
     from simmees.generation.driver import validate_config
 
@@ -253,9 +304,14 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     cfg = _generate_cfg(args)
     s = generate(cfg, args.out, workers=args.workers, force=args.force,
-                 progress=not args.quiet)
-    print(f"{s.scenes} scenes in {s.out} ({s.generated} generated, {s.skipped} already done, "
-          f"{len(s.failed)} failed), {s.frames} frames, {s.seconds:.1f} s")
+                 progress=not args.quiet, shard_index=getattr(args, "shard_index", None),
+                 num_shards=getattr(args, "num_shards", None),
+                 backend=getattr(args, "backend", "local"),
+                 ray_address=getattr(args, "ray_address", None))
+    shard = (f" (shard {args.shard_index} of {args.num_shards}; merge with `simmees merge "
+             f"{s.out}`)" if getattr(args, "num_shards", None) is not None else "")
+    print(f"{s.scenes} scenes in {s.out}{shard} ({s.generated} generated, {s.skipped} already "
+          f"done, {len(s.failed)} failed), {s.frames} frames, {s.seconds:.1f} s")
     if s.scene_seconds:
         print(f"  {sum(s.scene_seconds) / len(s.scene_seconds):.1f} s of compute per generated "
               "scene")
@@ -265,6 +321,35 @@ def cmd_generate(args: argparse.Namespace) -> int:
     for sid, err in sorted(s.failed.items()):
         print(f"  scene {sid} failed: {err}", file=sys.stderr)
     return 1 if s.failed else 0
+
+
+def cmd_merge(args: argparse.Namespace) -> int:
+    """Fold shard manifests into manifest.json + splits (then verify with `simmees verify`)."""
+    from simmees.generation.driver import merge_shards
+
+    if not Path(args.dir).is_dir():
+        raise CliError(f"{args.dir} is not a dataset folder")
+    rep = merge_shards(args.dir)
+    for p in rep.problems:
+        print(f"PROBLEM {p}")
+    print(f"merged shard(s) {', '.join(map(str, rep.shards))} of {rep.num_shards} into "
+          f"{Path(args.dir) / 'manifest.json'}: {rep.complete}/{rep.scenes} scenes complete")
+    return 0 if rep.ok else 1
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Export labels as graspnetAPI / suctionnetAPI rows or the paper's label files."""
+    from simmees.datasets.export import ExportError, export_dataset
+
+    ees = [e.strip() for e in args.end_effectors.split(",")] if args.end_effectors else None
+    try:
+        s = export_dataset(args.dir, args.out, args.format, split=args.split,
+                           end_effectors=ees, positives_only=args.positives_only)
+    except ExportError as exc:
+        raise CliError(str(exc)) from None
+    per = ", ".join(f"{n} {s.files[n]} files / {s.rows.get(n, 0)} rows" for n in s.files)
+    print(f"exported {s.scenes} scenes of {args.dir} as {s.format} to {s.out}: {per or 'nothing'}")
+    return 0
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -388,7 +473,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--end-effectors", help="comma-separated, e.g. fetch,suction_15mm")
     p.add_argument("--ablations", action="store_true",
                    help="also the Dex-Net seal, primitive gripper and single-object dynamics")
+    p.add_argument("--shard-index", type=int, help="only scene ids i with i %% N == I "
+                   "(with --num-shards N); writes manifest.shard-I-of-N.json")
+    p.add_argument("--num-shards", type=int, help="number of shards (see `simmees merge`)")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="local process pool (default) or Ray (pip install 'simmees[ray]')")
+    p.add_argument("--ray-address", help="an existing Ray cluster (default: a local instance)")
     p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("merge", help="fold shard manifests into manifest.json + splits")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_merge)
+
+    p = sub.add_parser("export", help="labels as graspnetAPI / suctionnetAPI rows or the "
+                       "paper's label files")
+    p.add_argument("dir", help="dataset folder")
+    p.add_argument("out", help="output folder")
+    p.add_argument("--format", required=True, choices=("graspnet", "suctionnet", "paper"))
+    p.add_argument("--split", help="only this split's scenes (default: all complete scenes)")
+    p.add_argument("--end-effectors", help="comma-separated (default: all of the format's kind)")
+    p.add_argument("--positives-only", action="store_true",
+                   help="graspnet/suctionnet: only the positive candidates (default: all, "
+                   "score = label 1/0)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("verify", help="check a dataset folder; non-zero exit on problems")
     p.add_argument("dir")
@@ -455,6 +562,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", default="md", choices=("md", "csv", "html"))
     p.add_argument("--out", help="write to this file instead of printing")
     p.set_defaults(func=cmd_leaderboard)
+
+    p = sub.add_parser("ablation", help="the paper's Table II study: rates beside the paper's, "
+                       "findings, full-fidelity reruns of disagreements")
+    p.add_argument("--out", required=True, help="study folder (data/, ablation.json, "
+                   "reproduction.md)")
+    p.add_argument("--scenes", type=int, default=20, help="scenes (default 20)")
+    p.add_argument("--preset", default="demo", help="base preset for --config (default demo)")
+    p.add_argument("--config", help="TOML/YAML/JSON config to use instead of the study's own")
+    p.add_argument("--sample", type=int, default=30,
+                   help="disagreeing candidates rerun at full fidelity per variant (default 30)")
+    p.add_argument("--seed", type=int, default=0, help="seed of that sample")
+    p.add_argument("--doc", help="also splice the result into this markdown file "
+                   "(between its generated markers)")
+    generate_options(p)
+    p.set_defaults(func=cmd_ablation)
+
+    p = sub.add_parser("show", help="one frame as a PNG: RGB + outlines + grasps, depth, cloud")
+    p.add_argument("dir", help="dataset folder")
+    p.add_argument("--scene", type=int, required=True)
+    p.add_argument("--frame", type=int, required=True)
+    p.add_argument("--end-effector", help="whose grasps to draw (default: the first stored)")
+    p.add_argument("--max-grasps", type=int, default=300, help="draw at most this many")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("corner-cases", help="the paper's Fig. 6 corner cases, both seal models")
+    p.add_argument("--out", default="docs/images", help="folder for the PNGs")
+    p.set_defaults(func=cmd_corner_cases)
 
     p = sub.add_parser("config", help="print or save a preset's full config")
     run_options(p, out_required=False)

@@ -219,3 +219,19 @@ def test_full_config_is_accepted_and_chain_stays_dynamic():
         assert planner.contact_chain(b[1]) == {b[1], b[2]}
     finally:
         disconnect(client)
+
+
+def test_trial_cache_reuses_world_with_identical_results():
+    from simmees.generation.dynamics import TrialCache
+
+    poses = np.stack([SIDE_GRASP, _top_down(TOP - 0.02), _tilted(SIDE_GRASP, 5.0)])
+    ref = simulate_grasps(PILE, LIB, "fetch", poses, target_ids=[1, 1, 1])
+    cache = TrialCache()
+    try:
+        a = simulate_grasps(PILE, LIB, "fetch", poses[:1], target_ids=[1], cache=cache)
+        b = simulate_grasps(PILE, LIB, "fetch", poses[1:][::-1], target_ids=[1, 1], cache=cache)
+        assert len(cache) == 1
+        np.testing.assert_array_equal(np.concatenate([a.lift, b.lift[::-1]]), ref.lift)
+        np.testing.assert_array_equal(np.concatenate([a.success, b.success[::-1]]), ref.success)
+    finally:
+        cache.close()

@@ -1,9 +1,11 @@
 """The evaluation driver: a submission × a dataset split → a results JSON (docs/evaluation.md).
 
-One job per (scene, frame), spread over worker processes (each with its own pybullet client and a
-cached static twin of the scene it is on). Finished frames are appended to ``<out>.frames.jsonl``
-as they complete, so a killed run resumes where it stopped; a frame is reused only if the
-settings and the frame's submission files are unchanged (sha1 of their bytes).
+One job per (scene, frame), spread over worker processes (each with its own pybullet client, a
+cached static twin of the scene it is on, and that scene's trial worlds: one pybullet client per
+end effector, built and warmed up once per scene and reused for every frame of it). Finished
+frames are appended to ``<out>.frames.jsonl`` as they complete, so a killed run resumes where it
+stopped; a frame is reused only if the settings and the frame's submission files are unchanged
+(sha1 of their bytes).
 """
 
 from __future__ import annotations
@@ -81,6 +83,9 @@ def _load_library(spec: str):
 
 # --- worker side -----------------------------------------------------------------------------
 _W: dict = {}
+#: keep each scene's trial worlds between frames (False: rebuild per frame and end effector, as
+#: before; same verdicts, kept for benchmarks/bench_eval.py's comparison)
+REUSE_TRIAL_WORLDS = True
 
 
 def _init(data: str, pred: str, ees: list[str], protocol: dict, log_level: int) -> None:
@@ -89,11 +94,24 @@ def _init(data: str, pred: str, ees: list[str], protocol: dict, log_level: int) 
     from simmees.generation import physics
 
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
+    _release()
     man = read_manifest(data)
     _W.update(data=Path(data), pred=Path(pred), ees=ees, protocol=ProtocolConfig(**protocol),
               config=config_from_dict(man["config"]),
               library=_load_library(man["config"]["library"]), client=physics.connect()[0],
               scene=None)
+
+
+def _release() -> None:
+    """Close this process's evaluation clients and kept trial worlds (if any)."""
+    from simmees.generation import physics
+
+    cached = _W.pop("scene", None)
+    if cached is not None:
+        cached[2].close()
+    client = _W.pop("client", None)
+    if client is not None:
+        physics.disconnect(client)
 
 
 def _context(scene_id: int):
@@ -102,8 +120,12 @@ def _context(scene_id: int):
 
     cached = _W.get("scene")
     if cached is None or cached[0] != scene_id:
+        if cached is not None:
+            cached[2].close()
+            _W["scene"] = None
         rec = read_scene(_W["data"] / "scenes" / scene_filename(scene_id), frames=False)
-        ctx = JudgeContext.from_record(rec, _W["library"], _W["config"], _W["client"])
+        ctx = JudgeContext.from_record(rec, _W["library"], _W["config"], _W["client"],
+                                       reuse_worlds=REUSE_TRIAL_WORLDS)
         _W["scene"] = (scene_id, rec, ctx)
     return _W["scene"][1], _W["scene"][2]
 
@@ -236,8 +258,11 @@ def evaluate(pred: str | Path, data: str | Path, split: str = "test",
         try:
             if workers <= 1:
                 _init(*args)
-                for job in todo:
-                    finished(evaluate_frame(job))
+                try:
+                    for job in todo:
+                        finished(evaluate_frame(job))
+                finally:
+                    _release()
             else:
                 ctx = mp.get_context("spawn" if os.name != "posix" else "fork")
                 with ctx.Pool(workers, initializer=_init, initargs=args) as pool:

@@ -27,7 +27,7 @@ from simmees.generation.collision import (
     check_gripper_collision,
     check_suction_approach,
 )
-from simmees.generation.dynamics import simulate_grasps
+from simmees.generation.dynamics import TrialCache, simulate_grasps
 from simmees.generation.geometry import SceneGeometry
 from simmees.generation.scene import Scene
 from simmees.generation.seal import SpiderWebSeal
@@ -59,19 +59,33 @@ def scene_from_record(record: SceneRecord) -> Scene:
 
 @dataclass
 class JudgeContext:
-    """One scene ready for judging: the rebuilt scene, its static twin, the dataset config."""
+    """One scene ready for judging: the rebuilt scene, its static twin, the dataset config.
+
+    ``trials``: a :class:`~simmees.generation.dynamics.TrialCache` keeping the scene's trial
+    worlds (one per end effector, each in its own client) between :func:`judge` calls, so a
+    scene's pile is built and warmed up once per end effector rather than once per call; the
+    verdicts are the same either way. Without it, ``client`` (or a private one) is rebuilt per
+    call. :meth:`close` frees the cache.
+    """
 
     scene: Scene
     library: ObjectLibrary
     geometry: SceneGeometry
     config: Config
     client: int | None = None
+    trials: TrialCache | None = None
 
     @classmethod
     def from_record(cls, record: SceneRecord, library: ObjectLibrary, config: Config,
-                    client: int | None = None) -> JudgeContext:
+                    client: int | None = None, reuse_worlds: bool = False) -> JudgeContext:
         scene = scene_from_record(record)
-        return cls(scene, library, SceneGeometry.from_scene(scene, library), config, client)
+        return cls(scene, library, SceneGeometry.from_scene(scene, library), config, client,
+                   TrialCache() if reuse_worlds else None)
+
+    def close(self) -> None:
+        """Free the kept trial worlds (if any)."""
+        if self.trials is not None:
+            self.trials.close()
 
 
 @dataclass
@@ -132,7 +146,8 @@ def judge(ctx: JudgeContext, end_effector: str, poses: np.ndarray, widths: np.nd
     if len(idx):
         kw = {} if ee.is_suction else {"widths": widths[idx], "depths": depths[idx]}
         res = simulate_grasps(ctx.scene, ctx.library, ee.name, poses[idx], mode="clutter",
-                              config=ctx.config, client=ctx.client, target_ids=targets[idx], **kw)
+                              config=ctx.config, client=ctx.client, target_ids=targets[idx],
+                              cache=ctx.trials, **kw)
         stages["dynamics"][idx] = res.success.astype(np.int8)
         reason[idx] = res.reason
     success = passed & (stages["dynamics"] == 1)

@@ -39,7 +39,7 @@ from simmees.generation.world import build_world
 
 log = logging.getLogger(__name__)
 
-__all__ = ["REASONS", "TrialResult", "simulate_grasps", "infer_targets"]
+__all__ = ["REASONS", "TrialResult", "TrialCache", "simulate_grasps", "infer_targets"]
 
 #: break / failure reason codes stored in :attr:`TrialResult.reason`
 REASONS: dict[str, str] = {
@@ -103,6 +103,44 @@ class TrialResult:
         )
 
 
+class TrialCache:
+    """Built trial worlds kept between :func:`simulate_grasps` calls on the same scene.
+
+    Each entry is a private pybullet client holding one world + gripper + saved start state
+    (:class:`~simmees.generation.trial_scripts.TrialContext`), keyed by (scene, end effector,
+    bodies, settings). A later call with the same key runs its trials from that start state
+    instead of rebuilding and re-warming the pile; since every trial is reset to the start state
+    (cold contact cache, canonical collision-object order) a trial's result does not depend on
+    which call ran it (docs/dynamics.md, "Determinism and resets"). Use one cache per scene and
+    :meth:`close` it when done (the evaluator does this per worker).
+    """
+
+    def __init__(self) -> None:
+        self._entries: dict[tuple, tuple[int, TrialContext]] = {}
+
+    def get(self, key: tuple, build) -> TrialContext:
+        if key not in self._entries:
+            client, _ = connect()
+            try:
+                self._entries[key] = (client, build(client))
+            except BaseException:
+                disconnect(client)
+                raise
+        return self._entries[key][1]
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def close(self) -> None:
+        """Free every saved state and disconnect every client."""
+        entries, self._entries = self._entries, {}
+        for client, ctx in entries.values():
+            try:
+                ctx.close()
+            finally:
+                disconnect(client)
+
+
 def infer_targets(scene: Scene, library: ObjectLibrary, points: np.ndarray) -> np.ndarray:
     """(N,) int64 instance id whose true surface is nearest each world point (N, 3)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -122,6 +160,7 @@ def simulate_grasps(
     client: int | None = None,
     target_ids: np.ndarray | Sequence[int] | None = None,
     depths: np.ndarray | Sequence[float] | float | None = None,
+    cache: TrialCache | None = None,
 ) -> TrialResult:
     """Run one dynamics trial per candidate.
 
@@ -139,6 +178,9 @@ def simulate_grasps(
         target_ids: (N,) target instance ids; default the instance nearest each pose origin.
         depths: parallel jaw: how far the fingertips reach past the origin along x (m), scalar
             or (N,); default half the pad length (pads centred on the origin).
+        cache: keep the built world(s) in this :class:`TrialCache` (its own clients; ``client``
+            is then unused) and reuse them on later calls with the same scene, end effector
+            and settings. Results are identical to building afresh.
 
     Returns:
         :class:`TrialResult`.
@@ -173,7 +215,19 @@ def simulate_grasps(
         d = spec.pad_length / 2 if depths is None else depths
         depth = np.broadcast_to(np.asarray(d, dtype=np.float64), (n,)).copy()
 
-    own = client is None
+    def build(c: int, bodies: list[int] | None) -> TrialContext:
+        world = build_world(c, scene, library, bodies_for=bodies)
+        iters, extra = cfg.solver_iterations, {}
+        if cfg.fast and cfg.fast_solver_iterations > 0:
+            iters = cfg.fast_solver_iterations
+        if cfg.fast and cfg.fast_residual_threshold > 0:
+            extra["solverResidualThreshold"] = cfg.fast_residual_threshold
+        pb.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step, numSolverIterations=iters,
+                                     deterministicOverlappingPairs=1, physicsClientId=c, **extra)
+        gripper = GripperBody(c, ee, arm_force=cfg.arm_force)
+        return TrialContext(world, gripper, scene, library, cfg)
+
+    own = client is None and cache is None
     if own:
         client, _ = connect()
     try:
@@ -181,13 +235,12 @@ def simulate_grasps(
             [np.flatnonzero(targets == t) for t in np.unique(targets)]
         for idx in groups:
             bodies = None if mode == "clutter" else [int(targets[idx[0]])]
-            world = build_world(client, scene, library, bodies_for=bodies)
-            cfg_steps = (cfg.time_step, cfg.solver_iterations)
-            pb.setPhysicsEngineParameter(fixedTimeStep=cfg_steps[0],
-                                         numSolverIterations=cfg_steps[1],
-                                         deterministicOverlappingPairs=1, physicsClientId=client)
-            gripper = GripperBody(client, ee, arm_force=cfg.arm_force)
-            ctx = TrialContext(world, gripper, scene, library, cfg)
+            if cache is not None:
+                key = (scene.scene_id, scene.seed, id(scene), id(library), ee.name, repr(ee.spec),
+                       None if bodies is None else tuple(bodies), repr(cfg))
+                ctx = cache.get(key, lambda c, b=bodies: build(c, b))
+            else:
+                ctx = build(client, bodies)
             for i in idx:
                 T = poses[i]
                 if not ee.is_suction:
@@ -195,11 +248,12 @@ def simulate_grasps(
                     T[:3, 3] += T[:3, 0] * depth[i]   # canonical body frame: tips at x = 0
                 run = run_suction if ee.is_suction else run_parallel_jaw
                 out = run(ctx, T, int(targets[i]), float(open_w[i]))
-                for key, value in out.items():
-                    getattr(result, key)[i] = value
+                for key_, value in out.items():
+                    getattr(result, key_)[i] = value
                 if i % 50 == 49:
                     log.debug("trial %d/%d", i + 1, n)
-            ctx.close()
+            if cache is None:
+                ctx.close()
     finally:
         if own:
             disconnect(client)

@@ -53,6 +53,14 @@ def _o3d():
     return o3d
 
 
+def ray_threads() -> int:
+    """Threads open3d may use per ray cast: ``$SIMMEES_RAY_THREADS`` (0 = all cores). The
+    generate driver sets 1 in its worker processes so that W workers use W cores, not W x all."""
+    import os
+
+    return int(os.environ.get("SIMMEES_RAY_THREADS", "0"))
+
+
 def _pick_backend(backend: str) -> str:
     if backend not in ("auto", "embree", "open3d"):
         raise ValueError(f"ray backend must be 'auto', 'embree' or 'open3d', got {backend!r}")
@@ -209,7 +217,8 @@ class SceneGeometry:
             prim = np.asarray(res["primID"], dtype=np.int64)
             t = np.asarray(res["tfar"], dtype=np.float32)
         else:
-            ans = scene.cast_rays(_o3d().core.Tensor(np.concatenate([o, d], axis=1)))
+            ans = scene.cast_rays(_o3d().core.Tensor(np.concatenate([o, d], axis=1)),
+                                  nthreads=ray_threads())
             t = ans["t_hit"].numpy()
             prim = ans["primitive_ids"].numpy().astype(np.int64)
         hit = (prim >= 0) & (prim < len(inst_of)) & np.isfinite(t)

@@ -15,6 +15,7 @@ import numpy as np
 import trimesh
 
 from simmees.config import Config, FrameConfig
+from simmees.generation.geometry import ray_threads
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +72,7 @@ class MeshRaycaster:
         """
         o3c = self._o3d.core
         rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
-        out = self._scene.cast_rays(o3c.Tensor(rays))
+        out = self._scene.cast_rays(o3c.Tensor(rays), nthreads=ray_threads())
         t = out["t_hit"].numpy().astype(np.float64)
         geom = out["geometry_ids"].numpy().astype(np.int64)
         hit = np.isfinite(t)
@@ -86,7 +87,8 @@ class MeshRaycaster:
         """(N,) bool: does anything lie on origin + t direction, t in (0, tfar)?"""
         o3c = self._o3d.core
         rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
-        return self._scene.test_occlusions(o3c.Tensor(rays), tnear=0.0, tfar=float(tfar)).numpy()
+        return self._scene.test_occlusions(o3c.Tensor(rays), tnear=0.0, tfar=float(tfar),
+                                           nthreads=ray_threads()).numpy()
 
 
 def pixel_directions(K: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""`simmees ablation` on a tiny run; variant labels, findings and the doc splice on toy input;
+the Fig. 6 corner cases with both seal models."""
+
+import json
+
+import numpy as np
+import pytest
+
+from simmees.cli import main
+from simmees.config import load_config
+from simmees.datasets.stats import DatasetStats, StageRow
+from simmees.eval.ablation import (
+    PAPER_TABLE_II,
+    ablation_config,
+    check_findings,
+    splice_doc,
+    variant_labels,
+)
+from simmees.eval.corner_cases import CASES, evaluate_cases, render_cases, verdict_table
+
+TINY = """preset = "demo"
+[scene]
+max_objects = 2
+[frames]
+frames_per_scene = 1
+fused_views = 3
+[frames.camera]
+width = 160
+height = 120
+[candidates]
+grasp_points_per_object = 2
+suction_points_per_object = 6
+grasp_rotations = 2
+grasp_standoffs = 1
+"""
+
+
+def test_variant_labels_swap_one_stage():
+    st = {"approach": np.array([1, 1, 1, 0]), "seal": np.array([1, 0, 1, 1]),
+          "seal_dexnet": np.array([1, 1, 0, 1]), "dynamics": np.array([1, 1, 1, -1]),
+          "dynamics_single": np.array([0, -1, 1, -1])}
+    lab = variant_labels("suction", st)
+    assert lab["method"].tolist() == [True, False, True, False]
+    assert lab["DexNetModel"].tolist() == [True, True, False, False]
+    assert lab["SingleObjectDynamics"].tolist() == [False, False, True, False]
+
+
+def test_findings_compare_the_right_columns():
+    rows = [StageRow("Sim-Suction-DexNetModel", "suction_15mm", 10, 5, 4, 4, 2),
+            StageRow("Sim-Suction-SingleObjectDynamics", "suction_15mm", 10, 5, 2, 2, 2),
+            StageRow("Sim-Suction", "suction_15mm", 10, 5, 2, 2, 1),
+            StageRow("Sim-Grasp-Simplified-Gripper", "fetch", 10, 3, None, 3, 1),
+            StageRow("Sim-Grasp-SingleObjectDynamics", "fetch", 10, 3, None, 3, 1),
+            StageRow("Sim-Grasp", "fetch", 10, 3, None, 3, 2)]
+    f = check_findings(DatasetStats(rows=rows))
+    assert [x["holds"] for x in f] == [True, True, False, False]
+    assert f[0]["variant"] == pytest.approx(0.8) and f[0]["method"] == pytest.approx(0.4)
+
+
+def test_splice_keeps_hand_written_text(tmp_path):
+    doc = tmp_path / "r.md"
+    splice_doc(doc, "first\n")
+    text = doc.read_text()
+    doc.write_text("# Title\n" + text + "\nwhy it differs\n")
+    splice_doc(doc, "second\n")
+    new = doc.read_text()
+    assert new.startswith("# Title\n") and "why it differs" in new
+    assert "second" in new and "first" not in new
+
+
+@pytest.mark.slow
+def test_ablation_command_end_to_end(tmp_path, capsys):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "study"
+    doc = tmp_path / "reproduction.md"
+    assert main(["-q", "ablation", "--out", str(out), "--scenes", "2", "--config", str(cfg),
+                 "--sample", "2", "--workers", "1", "--doc", str(doc)]) == 0
+    text = capsys.readouterr().out
+    assert "Table II" in text and "Sim-Grasp-Simplified-Gripper" in text
+    rep = json.loads((out / "ablation.json").read_text())
+    assert [r["method"] for r in rep["rows"]] == list(PAPER_TABLE_II)
+    assert rep["rows"][2]["paper"][:3] == [58.05, 14.11, 88.73]  # quoted, not measured
+    assert len(rep["findings"]) == 4 and rep["scenes"] == 2
+    for vcs in rep["checks"].values():
+        for vc in vcs:
+            assert vc["sampled"] <= 2 and vc["sampled"] <= vc["disagreeing"]
+            assert vc["variant_wrong"] == vc["variant_false_pos"] + vc["variant_false_neg"]
+    assert doc.read_text().count("### Table II") == 1
+    assert rep["config"]["end_effectors"] == ["fetch", "suction_15mm"]
+    assert rep["config"]["ablations"] is True
+
+
+def test_default_config_is_the_papers_pair(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(TINY)
+    cfg = ablation_config(load_config(path), scenes=3)
+    assert cfg.end_effectors == ["fetch", "suction_15mm"] and cfg.ablations
+    assert cfg.num_scenes == 3 and ablation_config().scene.max_objects == 10
+
+
+CHEAP = [c for c in CASES if c.key in ("rough", "side_by_side", "overlapped")]
+
+
+def test_corner_cases_spider_rejects_dexnet_accepts(tmp_path):
+    results = evaluate_cases(CHEAP)
+    for r in results:
+        assert not r.web.ok[0], r.case.key
+        assert r.dexnet.ok[0], r.case.key
+    table = verdict_table(results)
+    assert table.count("no seal") == len(CHEAP)
+    paths = render_cases(results[:1], tmp_path, size=40)
+    assert all(p.exists() and p.stat().st_size > 1000 for p in paths)

@@ -1,0 +1,140 @@
+"""Scale-out of `simmees generate`: shards merged into one folder, the in-scene progress bar's
+chunked trials, and the Ray backend — all must write the same arrays as a one-shot local run."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from simmees.cli import main
+from simmees.datasets.format import scene_filename
+from simmees.datasets.manifest import read_manifest
+from simmees.generation import driver
+
+pytestmark = pytest.mark.slow
+
+TINY = """preset = "demo"
+ablations = true
+[scene]
+max_objects = 2
+[frames]
+frames_per_scene = 1
+fused_views = 3
+[frames.camera]
+width = 96
+height = 72
+[candidates]
+grasp_points_per_object = 2
+suction_points_per_object = 4
+grasp_rotations = 2
+grasp_standoffs = 1
+"""
+SCENES = 3
+
+
+def _arrays(path) -> tuple[dict, dict]:
+    """Every dataset and every root attribute but the wall-clock timings of one scene file."""
+    data, attrs = {}, {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: data.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset)
+                     else None)
+        for k, v in f.attrs.items():
+            attrs[k] = v
+    meta = json.loads(attrs.pop("meta"))
+    meta.pop("timings")
+    attrs["meta"] = meta
+    return data, attrs
+
+
+def assert_same_scenes(a, b, n=SCENES):
+    for sid in range(n):
+        da, aa = _arrays(a / "scenes" / scene_filename(sid))
+        db, ab = _arrays(b / "scenes" / scene_filename(sid))
+        assert aa == ab, sid
+        assert set(da) == set(db), sid
+        for key in da:
+            assert np.array_equal(da[key], db[key], equal_nan=da[key].dtype.kind == "f"), key
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("shards")
+    cfg = root / "tiny.toml"
+    cfg.write_text(TINY)
+    base = ["generate", "--config", str(cfg), "--scenes", str(SCENES), "--workers", "1"]
+    one = root / "one"
+    # in process with bars on: trials run in chunks of 1 candidate (the progress-bar path)
+    mp = pytest.MonkeyPatch()
+    mp.setattr(driver, "TRIAL_CHUNK", 1)
+    try:
+        assert main(base + ["--out", str(one)]) == 0
+    finally:
+        mp.undo()
+    return cfg, base, one, root
+
+
+def test_two_shards_merge_equal_one_shot(runs, capsys):
+    cfg, base, one, root = runs
+    sharded = root / "sharded"
+    for i in (1, 0):
+        assert main(["-q"] + base + ["--out", str(sharded), "--shard-index", str(i),
+                                     "--num-shards", "2"]) == 0
+    shard1 = json.loads((sharded / "manifest.shard-1-of-2.json").read_text())
+    assert sorted(shard1["scenes"]) == ["1"]  # ids with i % 2 == 1 only
+    assert not (sharded / "manifest.json").exists()
+    assert main(["merge", str(sharded)]) == 0
+    assert f"{SCENES}/{SCENES} scenes complete" in capsys.readouterr().out
+    assert main(["verify", str(sharded)]) == 0
+    man, ref = read_manifest(sharded), read_manifest(one)
+    assert man["config_hash"] == ref["config_hash"] and man["num_scenes"] == SCENES
+    assert (sharded / "splits" / "train.txt").read_text() == (
+        one / "splits" / "train.txt").read_text()
+    assert_same_scenes(one, sharded)
+    trials = 0
+    for sid in range(SCENES):  # the chunked (progress-bar) path really split some batch
+        with h5py.File(one / "scenes" / scene_filename(sid)) as f:
+            trials = max([trials] + [int((g["stages/dynamics"][()] >= 0).sum())
+                                     for g in f["end_effectors"].values()])
+    assert trials >= 2
+
+
+def test_missing_shard_and_bad_shard_options(runs, tmp_path, capsys):
+    cfg, base, _, _ = runs
+    out = tmp_path / "half"
+    assert main(["-q"] + base + ["--out", str(out), "--shard-index", "2",
+                                 "--num-shards", "3"]) == 0
+    assert main(["merge", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "shard(s) 0, 1 of 3 have not run" in text
+    assert main(base + ["--out", str(out), "--shard-index", "3", "--num-shards", "3"]) == 2
+    assert main(base + ["--out", str(out), "--shard-index", "0"]) == 2
+    assert "go together" in capsys.readouterr().err
+    assert main(["merge", str(tmp_path)]) == 2
+
+
+def test_ray_backend_missing_is_a_clear_error(runs, tmp_path, capsys, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_ray(name, *a, **k):
+        if name == "ray":
+            raise ImportError("No module named 'ray'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    _, base, _, _ = runs
+    assert main(base + ["--out", str(tmp_path / "r"), "--backend", "ray"]) == 2
+    assert "pip install 'simmees[ray]'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_ray_backend_equals_local(runs, tmp_path):
+    pytest.importorskip("ray")
+    _, base, one, _ = runs
+    out = tmp_path / "ray"
+    args = ["-q"] + base[:-2] + ["--workers", "2", "--out", str(out), "--backend", "ray"]
+    assert main(args) == 0
+    assert main(["verify", str(out)]) == 0
+    assert_same_scenes(one, out)

@@ -1,0 +1,73 @@
+"""`simmees show` on a one-scene dataset; projection and outcome colouring on toy input."""
+
+import numpy as np
+import pytest
+
+from simmees.cli import main
+from simmees.eval.show import grasp_outcomes, project, visible_candidates
+
+pytestmark = pytest.mark.slow
+
+TINY = """preset = "demo"
+end_effectors = ["fetch", "suction_15mm"]
+[scene]
+max_objects = 2
+[frames]
+frames_per_scene = 1
+fused_views = 3
+[frames.camera]
+width = 160
+height = 120
+[candidates]
+grasp_points_per_object = 2
+suction_points_per_object = 6
+grasp_rotations = 2
+grasp_standoffs = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("show")
+    cfg = root / "tiny.toml"
+    cfg.write_text(TINY)
+    out = root / "data"
+    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "1",
+                 "--workers", "1"]) == 0
+    return out
+
+
+@pytest.mark.parametrize("ee", ["fetch", "suction_15mm"])
+def test_show_writes_png(data, tmp_path, ee, capsys):
+    png = tmp_path / f"{ee}.png"
+    assert main(["show", str(data), "--scene", "0", "--frame", "0", "--end-effector", ee,
+                 "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_show_bad_input_is_one_line(data, tmp_path, capsys):
+    assert main(["show", str(data), "--scene", "0", "--frame", "7", "--out",
+                 str(tmp_path / "x.png")]) == 2
+    assert "frames 0..0" in capsys.readouterr().err
+    assert main(["show", str(data), "--scene", "0", "--frame", "0", "--end-effector",
+                 "robotiq_2f140", "--out", str(tmp_path / "x.png")]) == 2
+
+
+def test_project_and_visibility():
+    K = np.array([[100.0, 0, 50], [0, 100.0, 40], [0, 0, 1]])
+    cam = np.eye(4)
+    cam[:3, 3] = [0, 0, -1.0]  # camera 1 m behind the origin, looking along +z
+    uvz = project(np.array([[0.0, 0.0, 0.0], [0.1, -0.2, 0.0]]), cam, K)
+    np.testing.assert_allclose(uvz, [[50, 40, 1], [60, 20, 1]])
+    depth = np.full((80, 100), 1.0)
+    depth[20, 60] = 0.5  # something in front of the second point
+    ok, _ = visible_candidates(np.array([[0.0, 0.0, 0.0], [0.1, -0.2, 0.0]]), depth, cam, K)
+    assert ok.tolist() == [True, False]
+
+
+def test_outcomes_by_stage():
+    st = {"collision": np.array([1, 0, 1, 1]), "closing_region": np.array([1, 1, 0, 1]),
+          "dynamics": np.array([1, -1, -1, 0])}
+    out = grasp_outcomes("parallel_jaw", st, np.array([1, 0, 0, 0]))
+    assert out.tolist() == ["success", "stage1", "stage2", "dynamics"]
