@@ -1,6 +1,7 @@
 """Dynamics-trial speed and fast-path label agreement on real piles.
 
     /tmp/probe/bin/python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
+        [--variant NAME=JSON ...]
 
 Piles of 20 and 10 objects (alternating) drawn from the built-in library (all three levels mixed)
 by ``generate_scene``. Candidates come from :mod:`simmees.generation.candidates` on a cloud of
@@ -10,6 +11,9 @@ check, and normal-aligned suction (``suction_15mm``) candidates. Every candidate
 fidelity (``DynamicsConfig(fast=False)``) and the fast path; the script prints trials/s per core
 (process CPU time, world builds and warm-ups included) and the label agreement. Scenes run in
 ``--workers`` processes; the first run also builds V-HACD decompositions (cached afterwards).
+``--variant 'NAME={"solver_iterations": 20}'`` (repeatable) also runs the fast path with those
+``DynamicsConfig`` overrides on the same candidates and prints its speed and its agreement with
+full fidelity; ``"_reverse": true`` in a variant runs its candidates in reverse order.
 """
 
 from __future__ import annotations

@@ -238,11 +238,6 @@ class DynamicsConfig:
     #: fast path: also freeze, mid-trial, objects left clear of the lifted target (experimental:
     #: makes results depend on the order of candidates; see docs/dynamics.md)
     freeze_when_clear: bool = False
-    #: fast path: constraint-solver iterations (0: ``solver_iterations``)
-    fast_solver_iterations: int = 0
-    #: fast path: the solver stops iterating once its least-squares residual is below this
-    #: (pybullet's ``solverResidualThreshold``; 0: pybullet's default, 1e-7)
-    fast_residual_threshold: float = 0.0
 
 
 @dataclass

@@ -128,6 +128,15 @@ class TrialCache:
                 raise
         return self._entries[key][1]
 
+    def discard(self, key: tuple) -> None:
+        """Drop (and close) one entry, e.g. after a trial failed mid-way in it."""
+        entry = self._entries.pop(key, None)
+        if entry is not None:
+            try:
+                entry[1].close()
+            finally:
+                disconnect(entry[0])
+
     def __len__(self) -> int:
         return len(self._entries)
 
@@ -217,13 +226,9 @@ def simulate_grasps(
 
     def build(c: int, bodies: list[int] | None) -> TrialContext:
         world = build_world(c, scene, library, bodies_for=bodies)
-        iters, extra = cfg.solver_iterations, {}
-        if cfg.fast and cfg.fast_solver_iterations > 0:
-            iters = cfg.fast_solver_iterations
-        if cfg.fast and cfg.fast_residual_threshold > 0:
-            extra["solverResidualThreshold"] = cfg.fast_residual_threshold
-        pb.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step, numSolverIterations=iters,
-                                     deterministicOverlappingPairs=1, physicsClientId=c, **extra)
+        pb.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step,
+                                     numSolverIterations=cfg.solver_iterations,
+                                     deterministicOverlappingPairs=1, physicsClientId=c)
         gripper = GripperBody(c, ee, arm_force=cfg.arm_force)
         return TrialContext(world, gripper, scene, library, cfg)
 
@@ -235,23 +240,29 @@ def simulate_grasps(
             [np.flatnonzero(targets == t) for t in np.unique(targets)]
         for idx in groups:
             bodies = None if mode == "clutter" else [int(targets[idx[0]])]
+            key = None
             if cache is not None:
                 key = (scene.scene_id, scene.seed, id(scene), id(library), ee.name, repr(ee.spec),
                        None if bodies is None else tuple(bodies), repr(cfg))
                 ctx = cache.get(key, lambda c, b=bodies: build(c, b))
             else:
                 ctx = build(client, bodies)
-            for i in idx:
-                T = poses[i]
-                if not ee.is_suction:
-                    T = T.copy()
-                    T[:3, 3] += T[:3, 0] * depth[i]   # canonical body frame: tips at x = 0
-                run = run_suction if ee.is_suction else run_parallel_jaw
-                out = run(ctx, T, int(targets[i]), float(open_w[i]))
-                for key_, value in out.items():
-                    getattr(result, key_)[i] = value
-                if i % 50 == 49:
-                    log.debug("trial %d/%d", i + 1, n)
+            try:
+                for i in idx:
+                    T = poses[i]
+                    if not ee.is_suction:
+                        T = T.copy()
+                        T[:3, 3] += T[:3, 0] * depth[i]   # canonical body frame: tips at x = 0
+                    run = run_suction if ee.is_suction else run_parallel_jaw
+                    out = run(ctx, T, int(targets[i]), float(open_w[i]))
+                    for name, value in out.items():
+                        getattr(result, name)[i] = value
+                    if i % 50 == 49:
+                        log.debug("trial %d/%d", i + 1, n)
+            except BaseException:
+                if cache is not None:      # a trial stopped mid-way: its world is not reset
+                    cache.discard(key)
+                raise
             if cache is None:
                 ctx.close()
     finally:
