@@ -11,24 +11,34 @@
 See docs/datasets.md.
 """
 
-from simmees.datasets.base import DatasetNotFoundError, SceneFrameDataset
-from simmees.datasets.collate import collate, collate_pad
-from simmees.datasets.frames import SimMEESFrames
-from simmees.datasets.grasp import GRIPPERS, SimGraspDataset
-from simmees.datasets.splits import make_splits
-from simmees.datasets.suction import CUP_RADIUS, CUPS, SimMEESDataset, SimSuctionDataset
+from __future__ import annotations
 
-__all__ = [
-    "CUPS",
-    "CUP_RADIUS",
-    "GRIPPERS",
-    "DatasetNotFoundError",
-    "SceneFrameDataset",
-    "SimGraspDataset",
-    "SimMEESDataset",
-    "SimMEESFrames",
-    "SimSuctionDataset",
-    "collate",
-    "collate_pad",
-    "make_splits",
-]
+import importlib
+from typing import Any
+
+# Resolved on first use (PEP 562), so that ``simmees.datasets.format`` -- what the generator's
+# worker processes import to write scenes -- does not pay for importing torch.
+_EXPORTS = {
+    "DatasetNotFoundError": "base", "SceneFrameDataset": "base",
+    "collate": "collate", "collate_pad": "collate",
+    "SimMEESFrames": "frames",
+    "GRIPPERS": "grasp", "SimGraspDataset": "grasp",
+    "make_splits": "splits",
+    "CUP_RADIUS": "suction", "CUPS": "suction", "SimMEESDataset": "suction",
+    "SimSuctionDataset": "suction",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'simmees.datasets' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"simmees.datasets.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
