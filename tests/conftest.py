@@ -13,3 +13,35 @@ def builtin_library():
 def pytest_configure(config):
     # Keep test runs off the user's real cache only when asked; CI uses the default cache.
     os.environ.setdefault("SIMMEES_LOG_LEVEL", "WARNING")
+
+
+#: a tiny demo-preset config (160 x 120 frames, few candidates) for end-to-end tests
+TINY_CONFIG = """preset = "demo"
+[scene]
+max_objects = 3
+[frames]
+frames_per_scene = 2
+fused_views = 3
+[frames.camera]
+width = 160
+height = 120
+[candidates]
+grasp_points_per_object = 5
+suction_points_per_object = 10
+grasp_rotations = 4
+grasp_standoffs = 1
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """One generated 3-scene dataset (all four end effectors) shared by the read-side tests."""
+    from simmees.cli import main
+
+    base = tmp_path_factory.mktemp("tiny_dataset")
+    cfg = base / "tiny.toml"
+    cfg.write_text(TINY_CONFIG)
+    out = base / "data"
+    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "3",
+                 "--workers", "2"]) == 0
+    return out

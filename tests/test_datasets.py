@@ -29,33 +29,12 @@ from simmees.datasets.pointcloud import resample_indices
 from simmees.datasets.splits import check_splits, make_splits, object_splits
 from simmees.datasets.transforms import Compose, Jitter, RandomCrop, RandomSE3Vertical, Subsample
 
-TINY = """preset = "demo"
-[scene]
-max_objects = 3
-[frames]
-frames_per_scene = 2
-fused_views = 3
-[frames.camera]
-width = 160
-height = 120
-[candidates]
-grasp_points_per_object = 2
-suction_points_per_object = 4
-grasp_rotations = 2
-grasp_standoffs = 1
-"""
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "datasets.md"
 
 
 @pytest.fixture(scope="session")
-def root(tmp_path_factory):
-    base = tmp_path_factory.mktemp("datasets")
-    cfg = base / "tiny.toml"
-    cfg.write_text(TINY)
-    out = base / "data"
-    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "3",
-                 "--workers", "2"]) == 0
-    return out
+def root(tiny_dataset):
+    return tiny_dataset
 
 
 def _scene(root, sid):

@@ -13,32 +13,10 @@ from simmees.eval.evaluate import evaluate
 from simmees.eval.leaderboard import render
 from simmees.eval.submission import check_submission, load_frame, write_frame
 
-TINY = """preset = "demo"
-[scene]
-max_objects = 3
-[frames]
-frames_per_scene = 2
-fused_views = 3
-[frames.camera]
-width = 160
-height = 120
-[candidates]
-grasp_points_per_object = 5
-suction_points_per_object = 10
-grasp_rotations = 4
-grasp_standoffs = 1
-"""
-
 
 @pytest.fixture(scope="session")
-def eval_data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("evaldata")
-    cfg = root / "tiny.toml"
-    cfg.write_text(TINY)
-    out = root / "data"
-    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "3",
-                 "--workers", "2"]) == 0
-    return out
+def eval_data(tiny_dataset):
+    return tiny_dataset
 
 
 def test_p_at_k_divides_by_k():

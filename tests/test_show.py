@@ -8,33 +8,11 @@ from simmees.eval.show import grasp_outcomes, project, visible_candidates
 
 pytestmark = pytest.mark.slow
 
-TINY = """preset = "demo"
-end_effectors = ["fetch", "suction_15mm"]
-[scene]
-max_objects = 2
-[frames]
-frames_per_scene = 1
-fused_views = 3
-[frames.camera]
-width = 160
-height = 120
-[candidates]
-grasp_points_per_object = 2
-suction_points_per_object = 6
-grasp_rotations = 2
-grasp_standoffs = 1
-"""
 
 
-@pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("show")
-    cfg = root / "tiny.toml"
-    cfg.write_text(TINY)
-    out = root / "data"
-    assert main(["-q", "generate", "--config", str(cfg), "--out", str(out), "--scenes", "1",
-                 "--workers", "1"]) == 0
-    return out
+@pytest.fixture(scope="session")
+def data(tiny_dataset):
+    return tiny_dataset
 
 
 @pytest.mark.parametrize("ee", ["fetch", "suction_15mm"])
@@ -49,9 +27,10 @@ def test_show_writes_png(data, tmp_path, ee, capsys):
 def test_show_bad_input_is_one_line(data, tmp_path, capsys):
     assert main(["show", str(data), "--scene", "0", "--frame", "7", "--out",
                  str(tmp_path / "x.png")]) == 2
-    assert "frames 0..0" in capsys.readouterr().err
+    assert "frames 0..1" in capsys.readouterr().err
     assert main(["show", str(data), "--scene", "0", "--frame", "0", "--end-effector",
-                 "robotiq_2f140", "--out", str(tmp_path / "x.png")]) == 2
+                 "no_such_gripper", "--out", str(tmp_path / "x.png")]) == 2
+    assert "no_such_gripper" in capsys.readouterr().err
 
 
 def test_project_and_visibility():
