@@ -10,7 +10,6 @@ import pytest
 from simmees.cli import main
 from simmees.datasets.format import scene_filename
 from simmees.datasets.manifest import read_manifest
-from simmees.generation import driver
 
 pytestmark = pytest.mark.slow
 
@@ -64,13 +63,8 @@ def runs(tmp_path_factory):
     cfg.write_text(TINY)
     base = ["generate", "--config", str(cfg), "--scenes", str(SCENES), "--workers", "1"]
     one = root / "one"
-    # in process with bars on: trials run in chunks of 1 candidate (the progress-bar path)
-    mp = pytest.MonkeyPatch()
-    mp.setattr(driver, "TRIAL_CHUNK", 1)
-    try:
-        assert main(base + ["--out", str(one)]) == 0
-    finally:
-        mp.undo()
+    # in process with progress bars on (the per-trial bar path); the shards below run without
+    assert main(base + ["--out", str(one)]) == 0
     return cfg, base, one, root
 
 

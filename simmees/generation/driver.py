@@ -23,7 +23,7 @@ import multiprocessing as mp
 import os
 import re
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,8 +54,6 @@ __all__ = [
 ]
 
 BACKENDS = ("local", "ray")
-#: dynamics trials per update of the in-scene progress bar (see :func:`_candidate_bar`)
-TRIAL_CHUNK = 8
 _SHARD = re.compile(r"^manifest\.shard-(\d+)-of-(\d+)\.json$")
 
 #: thread-count settings a worker process starts with (W workers -> W busy cores)
@@ -344,8 +342,8 @@ def generate(
             try:
                 for sid in todo:
                     try:
-                        with _candidate_bar(progress, sid):
-                            entry = pipeline.run_scene_job(sid, str(scene_dir))
+                        with _trial_bar(progress, sid) as on_trial:
+                            entry = pipeline.run_scene_job(sid, str(scene_dir), on_trial)
                         finished(sid, entry, None)
                     except Exception as exc:  # one bad scene must not end the run
                         finished(sid, None, f"{type(exc).__name__}: {exc}")
@@ -379,73 +377,17 @@ def generate(
 
 
 @contextlib.contextmanager
-def _candidate_bar(progress: bool, scene_id: int, chunk: int | None = None) -> Iterator[None]:
+def _trial_bar(progress: bool, scene_id: int) -> Iterator[Callable[[], None] | None]:
     """A tqdm bar of the dynamics trials within one scene (``position=1``, ``leave=False``),
     for scenes run in this process only: bars from several worker processes would garble the
-    terminal, so pool / Ray workers run without one.
-
-    :mod:`simmees.generation.pipeline` has no progress hook, so for the duration this wraps
-    its ``simulate_grasps`` to run the trials in chunks of ``chunk`` candidates and advance the
-    bar per chunk (the bar's total grows as each end effector's batch arrives). Trials are
-    deterministic per candidate (each starts from the settled pile), so the labels are the same
-    as unchunked; only the world is rebuilt once per chunk.
-    """
+    terminal, so pool / Ray workers run without one. Yields the per-trial callback."""
     if not progress:
-        yield
+        yield None
         return
-    chunk = chunk or TRIAL_CHUNK
-    import numpy as np
     from tqdm import tqdm
 
-    from simmees.generation import pipeline
-    from simmees.generation.dynamics import TrialResult
-
-    original = pipeline.simulate_grasps
-    bar = tqdm(total=0, desc=f"scene {scene_id} trials", unit="trial", position=1, leave=False)
-
-    def chunked(scene, library, end_effector, poses, widths=None, mode=None, config=None,
-                client=None, target_ids=None, depths=None, **extra) -> TrialResult:
-        n = len(poses)
-        bar.total += n
-        bar.refresh()
-        parts = []
-        for s in range(0, n, chunk):
-            sl = slice(s, s + chunk)
-            part = original(
-                scene, library, end_effector, poses[sl],
-                widths=None if widths is None else np.asarray(widths)[sl], mode=mode,
-                config=config, client=client,
-                target_ids=None if target_ids is None else np.asarray(target_ids)[sl],
-                depths=None if depths is None else np.broadcast_to(depths, (n,))[sl], **extra)
-            parts.append(part)
-            bar.update(len(part))
-        return _concat_trials(parts) if parts else original(
-            scene, library, end_effector, poses, widths=widths, mode=mode, config=config,
-            client=client, target_ids=target_ids, depths=depths, **extra)
-
-    pipeline.simulate_grasps = chunked
-    try:
-        yield
-    finally:
-        pipeline.simulate_grasps = original
-        bar.close()
-
-
-def _concat_trials(parts: list):
-    """One :class:`~simmees.generation.dynamics.TrialResult` from consecutive chunks."""
-    import dataclasses
-
-    import numpy as np
-
-    first = parts[0]
-    fields = {}
-    for f in dataclasses.fields(first):
-        value = getattr(first, f.name)
-        if isinstance(value, np.ndarray):
-            fields[f.name] = np.concatenate([getattr(p, f.name) for p in parts])
-        else:
-            fields[f.name] = value
-    return type(first)(**fields)
+    with tqdm(desc=f"scene {scene_id} trials", unit="trial", position=1, leave=False) as bar:
+        yield lambda: bar.update(1)
 
 
 def _index(path: Path) -> dict | None:

@@ -22,7 +22,7 @@ scripts are in :mod:`simmees.generation.trial_scripts`.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -170,6 +170,7 @@ def simulate_grasps(
     target_ids: np.ndarray | Sequence[int] | None = None,
     depths: np.ndarray | Sequence[float] | float | None = None,
     cache: TrialCache | None = None,
+    on_trial: Callable[[], None] | None = None,
 ) -> TrialResult:
     """Run one dynamics trial per candidate.
 
@@ -190,6 +191,7 @@ def simulate_grasps(
         cache: keep the built world(s) in this :class:`TrialCache` (its own clients; ``client``
             is then unused) and reuse them on later calls with the same scene, end effector
             and settings. Results are identical to building afresh.
+        on_trial: called after each trial (progress bars).
 
     Returns:
         :class:`TrialResult`.
@@ -257,8 +259,8 @@ def simulate_grasps(
                     out = run(ctx, T, int(targets[i]), float(open_w[i]))
                     for name, value in out.items():
                         getattr(result, name)[i] = value
-                    if i % 50 == 49:
-                        log.debug("trial %d/%d", i + 1, n)
+                    if on_trial is not None:
+                        on_trial()
             except BaseException:
                 if cache is not None:      # a trial stopped mid-way: its world is not reset
                     cache.discard(key)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -64,19 +65,20 @@ def _method_stages(kind_suction: bool) -> tuple[str, str]:
     return ("approach", "seal") if kind_suction else ("collision", "closing_region")
 
 
-def _trial(scene, library, name, cand, idx, mode, config, client) -> tuple:
+def _trial(scene, library, name, cand, idx, mode, config, client, on_trial=None) -> tuple:
     """(success (n,) bool, reason (n,) str, lift (n,) float64) of trials on rows ``idx``."""
     kw = {}
     if not get_end_effector(name).is_suction:
         kw = {"widths": cand.widths[idx], "depths": cand.depths[idx]}
     res = simulate_grasps(scene, library, name, cand.poses[idx], mode=mode, config=config,
-                          client=client, target_ids=cand.instance_ids[idx], **kw)
+                          client=client, target_ids=cand.instance_ids[idx], on_trial=on_trial,
+                          **kw)
     return res.success, res.reason, res.lift
 
 
 def _dynamics(
     scene: Scene, library: ObjectLibrary, name: str, result: AnalyticResult, config: Config,
-    client: int | None,
+    client: int | None, on_trial: Callable[[], None] | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, np.ndarray]], dict[str, float]]:
     """Dynamics verdicts (stage name -> (M,) int8) and diagnostics for one end effector."""
     cand, st = result.candidates, result.stages
@@ -101,7 +103,7 @@ def _dynamics(
         idx = np.flatnonzero(mask)
         t = time.perf_counter()
         if len(idx):
-            ok, why, up = _trial(scene, library, name, cand, idx, mode, config, client)
+            ok, why, up = _trial(scene, library, name, cand, idx, mode, config, client, on_trial)
             verdict[idx] = ok.astype(np.int8)
             reason[idx] = why
             lift[idx] = up
@@ -139,12 +141,14 @@ def _effector_record(name, result: AnalyticResult, stages, diag) -> EffectorReco
 
 
 def process_scene(
-    scene_id: int, config: Config, library: ObjectLibrary, client: int | None = None
+    scene_id: int, config: Config, library: ObjectLibrary, client: int | None = None,
+    on_trial: Callable[[], None] | None = None,
 ) -> SceneRecord:
     """Generate one scene and all its labels (see the module docstring).
 
     ``client``: a pybullet client to reuse for settling and dynamics (one per worker process);
-    frames use the renderer's own per-process client.
+    frames use the renderer's own per-process client. ``on_trial``: called after each dynamics
+    trial (progress bars).
     """
     seed = int(config.seed)
     timings: dict[str, float] = {}
@@ -173,7 +177,8 @@ def process_scene(
     for name in config.end_effectors:
         if name not in analytic:  # an empty scene: no candidates
             continue
-        stages, diag, secs = _dynamics(scene, library, name, analytic[name], config, client)
+        stages, diag, secs = _dynamics(scene, library, name, analytic[name], config, client,
+                                       on_trial)
         timings["dynamics_s"] += sum(secs.values())
         records[name] = _effector_record(name, analytic[name], stages, diag)
     if not scene.num_instances:
@@ -244,10 +249,11 @@ def init_worker(config_dict: dict, library_spec: str, log_level: int = logging.W
     _WORKER["client"] = physics.connect()[0]
 
 
-def run_scene_job(scene_id: int, scene_dir: str) -> dict:
+def run_scene_job(scene_id: int, scene_dir: str,
+                  on_trial: Callable[[], None] | None = None) -> dict:
     """Generate and write one scene in a worker; returns its manifest entry (small, picklable)."""
     cfg, lib, client = _WORKER["config"], _WORKER["library"], _WORKER["client"]
-    record = process_scene(scene_id, cfg, lib, client=client)
+    record = process_scene(scene_id, cfg, lib, client=client, on_trial=on_trial)
     write_scene(Path(scene_dir) / scene_filename(scene_id), record)
     return scene_summary(record)
 
