@@ -18,6 +18,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from simmees._io import write_json_atomic
+
 log = logging.getLogger("simmees")
 
 
@@ -51,12 +53,6 @@ def _library(spec: str):
     return ObjectLibrary.from_folder(path)
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
-
-
 def cmd_scenes(args: argparse.Namespace) -> int:
     """Drop and settle scenes; one JSON per scene, written atomically, finished ones skipped."""
     from tqdm import tqdm
@@ -85,7 +81,7 @@ def cmd_scenes(args: argparse.Namespace) -> int:
                 f"{out} holds scenes made with another config (hash {old.get('config_hash')}, "
                 f"now {meta['config_hash']}); use another --out or pass --force to overwrite"
             )
-    _write_json_atomic(meta_path, meta)
+    write_json_atomic(meta_path, meta)
 
     client, _ = physics.connect()
     scenes, skipped, t_gen = [], 0, time.perf_counter()
@@ -102,7 +98,7 @@ def cmd_scenes(args: argparse.Namespace) -> int:
                     log.warning("%s is unreadable; regenerating it", path)
             t = time.perf_counter()
             scene = generate_scene(library, scene_id, cfg.seed, cfg, client=client)
-            _write_json_atomic(path, scene.to_dict())
+            write_json_atomic(path, scene.to_dict())
             scenes.append(scene)
             log.info(
                 "scene %d: %d objects kept (%d removed), settled in %.2f s simulated, %.2f s wall",

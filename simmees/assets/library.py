@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from simmees._io import write_json_atomic
+
 log = logging.getLogger(__name__)
 
 __all__ = [
@@ -363,9 +365,7 @@ def builtin_metadata(recipes: Sequence[ObjectRecipe], workers: int | None = None
         metas = [recipe_metadata(r) for r in recipes]
     meta = {r.name: m for r, m in zip(recipes, metas, strict=True)}
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(meta, sort_keys=True))
-    os.replace(tmp, path)
+    write_json_atomic(path, meta, sort_keys=True)
     log.info("built library metadata for %d objects in %.1f s -> %s", len(meta),
              time.perf_counter() - t0, path)
     return meta

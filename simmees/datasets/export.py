@@ -39,12 +39,12 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from simmees._io import write_json_atomic
 from simmees.datasets.format import EffectorRecord, SceneRecord, read_scene, scene_filename
 from simmees.datasets.manifest import read_manifest, read_split
 
@@ -263,9 +263,7 @@ def paper_labels(record: SceneRecord, name: str) -> tuple[dict, dict]:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data))  # float repr: float64 round-trips exactly
-    os.replace(tmp, path)
+    write_json_atomic(path, data)  # float repr: float64 round-trips exactly
 
 
 def _scene_ids(data: Path, split: str | None) -> list[int]:

@@ -8,11 +8,11 @@ their index (``simmees verify`` checks that the two agree).
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 from typing import Any
 
+from simmees._io import write_json_atomic, write_text_atomic
 from simmees.datasets.format import FORMAT_VERSION
 
 __all__ = [
@@ -64,14 +64,7 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
 def write_manifest(root: str | Path, manifest: dict[str, Any]) -> Path:
     path = Path(root) / MANIFEST
     manifest["updated"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return write_json_atomic(path, manifest, indent=1, sort_keys=True)
 
 
 def split_ids(num_scenes: int) -> dict[str, list[int]]:
@@ -94,10 +87,7 @@ def write_splits(root: str | Path, num_scenes: int) -> dict[str, list[int]]:
     folder.mkdir(parents=True, exist_ok=True)
     splits = split_ids(num_scenes)
     for name, ids in splits.items():
-        path = folder / f"{name}.txt"
-        tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-        tmp.write_text("".join(f"{i}\n" for i in ids))
-        os.replace(tmp, path)
+        write_text_atomic(folder / f"{name}.txt", "".join(f"{i}\n" for i in ids))
     return splits
 
 

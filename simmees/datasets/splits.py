@@ -27,15 +27,14 @@ writes (:func:`simmees.datasets.manifest.split_ids`).
 
 from __future__ import annotations
 
-import json
 import logging
-import os
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from simmees._io import write_json_atomic, write_text_atomic
 from simmees.datasets.format import scene_filename
 from simmees.datasets.manifest import read_manifest, split_ids
 
@@ -140,10 +139,7 @@ def check_splits(contents: Contents, splits: dict[str, list[int]]) -> list[str]:
 
 
 def _write(folder: Path, name: str, ids: list[int]) -> None:
-    path = folder / f"{name}.txt"
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    tmp.write_text("".join(f"{i}\n" for i in ids))
-    os.replace(tmp, path)
+    write_text_atomic(folder / f"{name}.txt", "".join(f"{i}\n" for i in ids))
 
 
 def make_splits(root: str | Path, scheme: str = "objects", seed: int = 0) -> dict[str, Any]:
@@ -172,7 +168,7 @@ def make_splits(root: str | Path, scheme: str = "objects", seed: int = 0) -> dic
         _write(folder, name, ids)
     record = {"scheme": scheme, "seed": int(seed),
               "counts": {k: len(v) for k, v in splits.items()}, **info}
-    (folder / "scheme.json").write_text(json.dumps(record, indent=1, sort_keys=True))
+    write_json_atomic(folder / "scheme.json", record, indent=1, sort_keys=True)
     log.info("splits of %s (%s, seed %d): %s", root, scheme, seed,
              ", ".join(f"{k} {len(v)}" for k, v in splits.items()))
     return {**record, "splits": splits}

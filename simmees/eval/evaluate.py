@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from simmees._io import write_json_atomic
 from simmees.assets.end_effectors import get_end_effector
 from simmees.eval.metrics import summarize_all
 from simmees.eval.protocol import ProtocolConfig, prepare_frame
@@ -284,8 +285,5 @@ def evaluate(pred: str | Path, data: str | Path, split: str = "test",
         "summary": summarize_all(flat, selection), "frames": flat,
     }
     if out:
-        out = Path(out)
-        tmp = out.with_name(out.name + f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps(results, indent=1))
-        os.replace(tmp, out)
+        write_json_atomic(out, results, indent=1)
     return results

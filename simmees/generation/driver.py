@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from simmees import __version__
+from simmees._io import write_json_atomic
 from simmees.assets.end_effectors import END_EFFECTORS
 from simmees.config import Config, config_hash, config_to_dict
 from simmees.datasets.format import scene_file_status, scene_filename
@@ -139,13 +140,7 @@ def _validate_shard(shard_index: int | None, num_shards: int | None) -> None:
 
 def _write_json_atomic(path: Path, data: dict) -> None:
     data["updated"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_json_atomic(path, data, indent=1, sort_keys=True)
 
 
 def _prepare_folder(out: Path, ids: list[int] | None = None) -> Path:

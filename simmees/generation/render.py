@@ -20,7 +20,6 @@ from __future__ import annotations
 import atexit
 import hashlib
 import logging
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from simmees._io import write_text_atomic
 from simmees.config import CameraConfig
 from simmees.generation import physics
 from simmees.generation.cameras import SphereLight, projection_matrix, view_matrix
@@ -102,9 +102,7 @@ def visual_mesh_path(asset) -> Path:
             trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
             include_normals=False, include_color=False, include_texture=False, digits=10,
         )
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        write_text_atomic(path, text)
     return path
 
 
