@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import trimesh
@@ -13,24 +11,24 @@ from scipy.spatial.transform import Rotation
 
 from simmees.assets.end_effectors import get_end_effector
 from simmees.config import SealConfig
+from simmees.eval.corner_cases import (
+    TOP,
+    concave,
+    groove,
+    hole,
+    overlapped,
+    protrusion,
+    rough,
+    side_by_side,
+    slab,
+)
 from simmees.generation.candidates import tangent_basis
 from simmees.generation.geometry import SceneGeometry
 from simmees.generation.seal import DexNetSeal, SealFailure, SpiderWebSeal
 
 CUP = get_end_effector("suction_15mm")
-TOP = 0.03  # slab top face height
 UP = np.array([[0.0, 0.0, 1.0]])
 CENTRE = np.array([[0.0, 0.0, TOP]])
-
-
-def slab(size=0.1, height=TOP, centre=(0.0, 0.0)):
-    m = trimesh.creation.box((size, size, height))
-    m.apply_translation([centre[0], centre[1], height / 2])
-    return m
-
-
-def minus(a, b):
-    return trimesh.boolean.difference([a, b], engine="manifold")
 
 
 def both(meshes, point=CENTRE, normal=UP, target=1):
@@ -65,41 +63,6 @@ def test_flat_face_and_large_sphere_accepted_by_both(meshes, point):
     assert web.max_strain[0] < 0.05
 
 
-def hole():
-    drill = trimesh.creation.cylinder(radius=0.004, height=0.1)
-    return minus(slab(), drill.apply_translation([0.0, 0.007, 0.0]))
-
-
-def groove():  # 3 mm wide, 5 mm deep, 4.5-7.5 mm off the centre, between Dex-Net's vertices
-    cut = trimesh.creation.box(bounds=[[-0.1, 0.0045, TOP - 0.005], [0.1, 0.0075, TOP + 0.01]])
-    return minus(slab(), cut)
-
-
-def protrusion():
-    bump = trimesh.creation.cylinder(radius=0.003, height=0.004)
-    bump.apply_translation([0.0, 0.007, TOP + 0.002 - 1e-4])
-    return trimesh.boolean.union([slab(), bump], engine="manifold")
-
-
-def rough():
-    rng = np.random.default_rng(7)
-    n, step = 81, 0.001
-    xs = (np.arange(n) - n // 2) * step
-    gx, gy = np.meshgrid(xs, xs, indexing="ij")
-    gz = TOP + rng.uniform(-0.0005, 0.0005, gx.shape)
-    gz[n // 2, n // 2] = TOP
-    verts = np.stack([gx, gy, gz], -1).reshape(-1, 3)
-    i = np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]
-    i = i.ravel()
-    faces = np.concatenate([np.stack([i, i + n, i + 1], 1), np.stack([i + 1, i + n, i + n + 1], 1)])
-    return trimesh.Trimesh(verts, faces, process=False)
-
-
-def concave():  # a spherical dimple 12 mm across, 4 mm deep, candidate at its bottom
-    ball = trimesh.creation.icosphere(5, 0.02).apply_translation([0, 0, TOP + 0.02 - 0.004])
-    return minus(slab(), ball)
-
-
 CORNER_CASES = {
     "hole": ([hole()], CENTRE),
     "groove": ([groove()], CENTRE),
@@ -115,21 +78,6 @@ def test_corner_cases_spider_rejects_dexnet_accepts(case):
     web, dex = both(meshes, point)
     assert not web.ok[0], f"spider web accepted {case}"
     assert dex.ok[0], f"Dex-Net rejected {case} (strain {dex.max_strain[0]:.3f})"
-
-
-def side_by_side(gap):
-    """Target's edge 14.2 mm from the candidate along the bisector of two Dex-Net vertices."""
-    u = math.radians(22.5)
-    rot = trimesh.transformations.rotation_matrix(-u, [0, 0, 1])
-    # in the rotated frame, +y is the direction u = cos(22.5) t1 + sin(22.5) t2 (t1 = y, t2 = x)
-    target = trimesh.creation.box(bounds=[[-0.05, -0.08, 0.0], [0.05, 0.0142, TOP]])
-    other = trimesh.creation.box(bounds=[[-0.05, 0.0142 + gap, 0.0], [0.05, 0.09, TOP]])
-    return [target.apply_transform(rot), other.apply_transform(rot)]
-
-
-def overlapped():
-    plate = trimesh.creation.box(bounds=[[-0.05, 0.008, TOP], [0.05, 0.06, TOP + 0.003]])
-    return [slab(), plate]
 
 
 @pytest.mark.parametrize("meshes,reasons", [
