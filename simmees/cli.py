@@ -42,6 +42,11 @@ def _load_cfg(args: argparse.Namespace):
     return cfg
 
 
+def _require_dataset(folder: str) -> None:
+    if not (Path(folder) / "manifest.json").exists():
+        raise CliError(f"{folder} has no manifest.json; is it a dataset folder?")
+
+
 def _library(spec: str):
     from simmees.assets import ObjectLibrary
 
@@ -166,8 +171,7 @@ def _demo_leaderboard(args: argparse.Namespace) -> int:
 def cmd_check_submission(args: argparse.Namespace) -> int:
     from simmees.eval.submission import check_submission
 
-    if not (Path(args.data) / "manifest.json").exists():
-        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.data)
     rep = check_submission(args.pred, args.data)
     for p in rep.problems:
         print(f"PROBLEM {p}")
@@ -181,8 +185,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from simmees.eval.leaderboard import render
     from simmees.eval.submission import SubmissionError
 
-    if not (Path(args.data) / "manifest.json").exists():
-        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.data)
     selection = json.loads(Path(args.selection).read_text()) if args.selection else None
     ees = [e.strip() for e in args.end_effectors.split(",")] if args.end_effectors else None
     try:
@@ -200,8 +203,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_baseline(args: argparse.Namespace) -> int:
     from simmees.eval.baselines import write_baseline
 
-    if not (Path(args.data) / "manifest.json").exists():
-        raise CliError(f"{args.data} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.data)
     ees = [e.strip() for e in args.end_effectors.split(",")] if args.end_effectors else None
     try:
         counts = write_baseline(args.name, args.data, args.out, split=args.split,
@@ -256,8 +258,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     """One frame as a PNG: RGB + outlines + grasps, depth, segmented cloud (simmees.eval.show)."""
     from simmees.eval.show import show_frame
 
-    if not (Path(args.dir) / "manifest.json").exists():
-        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.dir)
     try:
         path = show_frame(args.dir, args.scene, args.frame, args.out,
                           end_effector=args.end_effector, max_grasps=args.max_grasps)
@@ -365,8 +366,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def cmd_stats(args: argparse.Namespace) -> int:
     from simmees.datasets.stats import collect_stats, format_table, plot_distributions
 
-    if not (Path(args.dir) / "manifest.json").exists():
-        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.dir)
     stats = collect_stats(args.dir)
     print(format_table(stats))
     if args.plot:
@@ -378,8 +378,7 @@ def cmd_splits(args: argparse.Namespace) -> int:
     """(Re)write DIR/splits/ by a scheme (simmees.datasets.splits)."""
     from simmees.datasets.splits import make_splits
 
-    if not (Path(args.dir) / "manifest.json").exists():
-        raise CliError(f"{args.dir} has no manifest.json; is it a dataset folder?")
+    _require_dataset(args.dir)
     try:
         rec = make_splits(args.dir, scheme=args.scheme, seed=args.seed)
     except ValueError as exc:

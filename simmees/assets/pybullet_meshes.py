@@ -48,18 +48,9 @@ def data_path() -> Path:
     return Path(pybullet_data.getDataPath())
 
 
-def _merge(mesh: trimesh.Trimesh, convex_pieces: bool = False) -> trimesh.Trimesh:
-    """Union the overlapping pieces of a multi-piece mesh into one (possibly multi-body) solid.
-    ``convex_pieces``: the pieces are convex hulls (V-HACD output), so re-hull each first."""
-    parts = mesh.split(only_watertight=False)
-    if convex_pieces:
-        hulls = []
-        for p in parts:
-            try:
-                hulls.append(p.convex_hull)
-            except Exception:  # noqa: BLE001 - flat sliver: drop it
-                continue
-        parts = [h for h in hulls if h.volume > 0]
+def _union(parts: list[trimesh.Trimesh], mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Union the overlapping ``parts`` of ``mesh`` into one (possibly multi-body) solid; the
+    parts concatenated when the boolean fails, ``mesh`` itself when there are none."""
     if len(parts) <= 1:
         return parts[0] if parts else mesh
     if all(p.is_volume for p in parts):
@@ -82,8 +73,10 @@ def _load_with_pieces(
         mesh.update_faces(np.isfinite(mesh.triangles).all(axis=(1, 2)))
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"pybullet_data/{relpath}: no triangles")
+    # a convex-piece file (V-HACD output): re-hull each piece; they are also its exact
+    # decomposition for physics
     pieces = _hulls(mesh) if convex_pieces else None
-    mesh = _merge(mesh, convex_pieces)
+    mesh = _union(pieces if pieces is not None else mesh.split(only_watertight=False), mesh)
     transform = np.diag([*np.asarray(scale, dtype=np.float64), 1.0])
     mesh.apply_transform(transform)
     longest = float(mesh.extents.max())

@@ -24,6 +24,7 @@ import json
 import logging
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -142,18 +143,20 @@ def _library(spec: str):
     return ObjectLibrary.builtin() if spec == "builtin" else ObjectLibrary.from_folder(spec)
 
 
-def _stages_per_scene(data: Path, n: int, ee: str) -> list[tuple[int, str, dict]]:
-    out = []
+def _effector_groups(data: Path, n: int, ee: str) -> Iterator[tuple[int, h5py.Group]]:
+    """(scene id, open ``end_effectors/<ee>`` group) of every complete scene file holding ``ee``."""
     for sid in range(n):
         path = data / "scenes" / scene_filename(sid)
         if not path.exists():
             continue
         with h5py.File(path, "r") as f:
-            if not bool(f.attrs.get("complete", False)) or ee not in f["end_effectors"]:
-                continue
-            g = f["end_effectors"][ee]
-            out.append((sid, str(g.attrs["kind"]), {k: v[()] for k, v in g["stages"].items()}))
-    return out
+            if bool(f.attrs.get("complete", False)) and ee in f["end_effectors"]:
+                yield sid, f["end_effectors"][ee]
+
+
+def _stages_per_scene(data: Path, n: int, ee: str) -> list[tuple[int, str, dict]]:
+    return [(sid, str(g.attrs["kind"]), {k: v[()] for k, v in g["stages"].items()})
+            for sid, g in _effector_groups(data, n, ee)]
 
 
 def disagreements(data: str | Path, ee: str) -> dict[str, list[tuple[int, int]]]:
@@ -262,19 +265,12 @@ def _breakdown(data: Path, n: int) -> dict[str, dict[str, int]]:
     for ee in ("fetch", "suction_15mm"):
         c_only: Counter[str] = Counter()
         s_only: Counter[str] = Counter()
-        for sid in range(n):
-            path = data / "scenes" / scene_filename(sid)
-            if not path.exists():
-                continue
-            with h5py.File(path, "r") as f:
-                if not bool(f.attrs.get("complete", False)) or ee not in f["end_effectors"]:
-                    continue
-                g = f["end_effectors"][ee]
-                d, s = g["stages/dynamics"][()], g["stages/dynamics_single"][()]
-                rc = g["dynamics/reason"][()].astype(str)
-                rs = g["dynamics_single/reason"][()].astype(str)
-                c_only.update(rs[(d == 1) & (s == 0)].tolist())
-                s_only.update(rc[(d == 0) & (s == 1)].tolist())
+        for _, g in _effector_groups(data, n, ee):
+            d, s = g["stages/dynamics"][()], g["stages/dynamics_single"][()]
+            rc = g["dynamics/reason"][()].astype(str)
+            rs = g["dynamics_single/reason"][()].astype(str)
+            c_only.update(rs[(d == 1) & (s == 0)].tolist())
+            s_only.update(rc[(d == 0) & (s == 1)].tolist())
         out[ee] = {"clutter_ok_single_failed": dict(c_only.most_common()),
                    "single_ok_clutter_failed": dict(s_only.most_common())}
     return out
