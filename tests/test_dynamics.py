@@ -103,6 +103,20 @@ def test_bottom_of_pile_fails_in_clutter_succeeds_single(ee, pose):
     assert single.success[0], single.reason
 
 
+# a light box standing on a tall box: alone, it would fall 10 cm before the gripper arrives
+STACK = _scene(_inst(1, 0, 0.3, 0.5, BOX[2] / 2), _inst(2, 0, 0.3, 0.5, 1.5 * BOX[2]))
+
+
+@pytest.mark.parametrize("ee, pose", [
+    ("suction_25mm", _top_down(2 * BOX[2])), ("fetch", _top_down(2 * BOX[2] - 0.02))])
+def test_single_holds_a_stacked_target_until_grasped(ee, pose):
+    single = simulate_grasps(STACK, LIB, ee, pose[None], target_ids=[2], mode="single")
+    clutter = simulate_grasps(STACK, LIB, ee, pose[None], target_ids=[2], mode="clutter")
+    assert single.success[0], single.reason
+    assert clutter.success[0], clutter.reason
+    assert single.lift[0] >= 0.15
+
+
 @pytest.mark.parametrize("ee", ["fetch", "robotiq_2f140"])
 def test_parallel_jaw_narrow_box_succeeds(ee):
     r = simulate_grasps(LIGHT, LIB, ee, _top_down(TOP - 0.02)[None], target_ids=[1])

@@ -232,7 +232,7 @@ def simulate_grasps(
                                      numSolverIterations=cfg.solver_iterations,
                                      deterministicOverlappingPairs=1, physicsClientId=c)
         gripper = GripperBody(c, ee, arm_force=cfg.arm_force)
-        return TrialContext(world, gripper, scene, library, cfg)
+        return TrialContext(world, gripper, scene, library, cfg, hold_target=mode == "single")
 
     own = client is None and cache is None
     if own:

@@ -77,10 +77,16 @@ class TrialContext:
     the gripper parked (so a pile that creeps after the rebuild has settled before any trial),
     saved with ``saveState``. Objects that moved more than ``cfg.unsettled_distance`` during the
     warm-up, or are faster than :data:`REST_SPEED` at its end, are ``unsettled`` and never frozen.
+
+    ``hold_target`` (the single-object ablation, a world with one object): when the target moves
+    in the warm-up (it rested on neighbours that are not in this world), it is put back at its
+    pile pose and held static there until the script grasps it (:meth:`release`), instead of
+    falling away before the gripper arrives. A target that rests on the ground alone is left as
+    the warm-up settled it.
     """
 
     def __init__(self, world: World, gripper: GripperBody, scene: Scene, library: ObjectLibrary,
-                 cfg: DynamicsConfig) -> None:
+                 cfg: DynamicsConfig, hold_target: bool = False) -> None:
         self.world, self.gripper, self.cfg = world, gripper, cfg
         self.c = world.client
         self.dt = cfg.time_step
@@ -99,7 +105,15 @@ class TrialContext:
             pb.changeDynamics(b, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
                               physicsClientId=self.c)
         gripper.park()
+        start = {b: pb.getBasePositionAndOrientation(b, physicsClientId=self.c)
+                 for b in world.bodies.values()}
         self.unsettled = self._warm_up(cfg.warmup_duration)
+        self.held: set[int] = set()
+        if hold_target:
+            for b in self.unsettled:
+                pb.resetBasePositionAndOrientation(b, *start[b], physicsClientId=self.c)
+                pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.c)
+            self.held, self.unsettled = set(self.unsettled), set()
         self.planner = FreezePlanner(world, gripper, cfg.freeze_margin, cfg.contact_depth,
                                      self.unsettled) if cfg.fast else None
         self.state = pb.saveState(physicsClientId=self.c)
@@ -147,7 +161,16 @@ class TrialContext:
         self.n_steps = 0
         if self.planner is not None and boxes is not None:
             self.freeze(self.planner.frozen_set(target, boxes))
+        if target in self.held:
+            self.freeze([target])
         return self.body_pose(target)[2, 3]
+
+    def release(self, target: int) -> None:
+        """Make a target held by ``hold_target`` dynamic again (no-op otherwise): the grasp has
+        closed or the cup attached."""
+        if target in self.held and target in self.frozen:
+            self._set_static(target, False)
+            self.frozen.remove(target)
 
     def _set_static(self, b: int, static: bool) -> None:
         """``changeDynamics`` mass 0 (static) or the body's own mass and inertia (dynamic).
@@ -336,6 +359,7 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
         still = still + 1 if k >= 6 and g.finger_speed() < 0.005 else 0
         if still >= 6:
             break
+    ctx.release(body)
     ctx.step(_steps(0.05, dt))
     left, right = g.contacts_with(body)
     held = left > 0 and right > 0
@@ -414,6 +438,7 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     bend0 = _angle(T_cup[:3, 0], -(R_mesh @ n_local))
     if bend0 > spec.bend_limit:
         return ctx.outcome(body, z0, "tilt", contacts=(1, 0), max_force=0.0, max_bend=bend0)
+    ctx.release(body)          # dynamic before the joint exists, as in clutter mode
     child = np.linalg.inv(ctx.body_pose(body)) @ T_cup
     cpos, cquat = matrix_to_pose(child)
     cid = pb.createConstraint(g.body, -1, body, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], cpos,
