@@ -55,15 +55,30 @@ def test_spec_values_match_the_paper():
         r.max_width = 0.2  # type: ignore[misc]
 
 
-def test_fetch_primitive_is_the_authors_box_model():
+def test_fetch_detail_contains_the_authors_box_model():
     ee = get_end_effector("fetch")
-    prim = ee.convex_parts(primitive=True)
-    (palm,) = prim["palm"]
+    palm = ee.convex_parts()["palm"][0]
     np.testing.assert_allclose(palm.extents, [0.12, 0.13, 0.074], atol=1e-9)
-    (left,) = prim["left_finger"]
+    parts = ee.convex_parts()
+    left, right = parts["left_finger"][0], parts["right_finger"][0]
     np.testing.assert_allclose(left.extents, [0.0605, 0.014, 0.025], atol=1e-9)
-    gap = prim["left_finger"][0].bounds[0, 1] - prim["right_finger"][0].bounds[1, 1]
-    assert gap == pytest.approx(0.0783)
+    assert left.bounds[0, 1] - right.bounds[1, 1] == pytest.approx(0.0783)
+
+
+@pytest.mark.parametrize("name", ["fetch", "robotiq_2f140"])
+def test_primitive_is_graspnet_style_and_inside_the_detail(name):
+    ee = get_end_effector(name)
+    s = ee.spec
+    prim, detail = ee.convex_parts(primitive=True), ee.convex_parts()
+    for link in ("left_finger", "right_finger"):   # same fingers: same sampling
+        np.testing.assert_allclose(prim[link][0].bounds, detail[link][0].bounds)
+    lo, hi = _bounds(prim["palm"])
+    assert hi[2] - lo[2] == pytest.approx(s.finger_height)      # finger-tall, not palm-tall
+    assert hi[0] == pytest.approx(-s.finger_depth)
+    assert lo[0] == pytest.approx(-s.finger_depth - s.finger_thickness - 0.05)
+    pts = np.concatenate([trimesh.sample.volume_mesh(m, 400) for m in prim["palm"]])
+    inside = np.any([part.contains(pts) for part in detail["palm"]], axis=0)
+    assert inside.all()      # the primitive can only miss collisions
 
 
 @pytest.mark.parametrize("name", ["fetch", "robotiq_2f140"])

@@ -208,9 +208,8 @@ def builtin_spec(name: str) -> EndEffectorSpec:
 # --- detailed convex pieces, canonical frame: depth = 0 (fingertips at x = 0) -----------------
 def _fetch_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
     # The detailed model is the authors' box model plus what the boxes leave out (wrist, finger
-    # carriages, cable guide), so the box model can only miss collisions: the
-    # paper's simplified-gripper false positives.
-    base = _primitive(s)
+    # carriages, cable guide).
+    base = _box_model(s)
     back = -s.finger_depth - s.palm_depth
     front, t = -s.finger_depth, s.finger_thickness
     palm = base["palm"] + [
@@ -226,7 +225,7 @@ def _fetch_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
 
 def _robotiq_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
     # As for the Fetch: box model + the linkage envelope that makes the 2F-140 bulky in clutter.
-    base = _primitive(s)
+    base = _box_model(s)
     front, back = -s.finger_depth, -s.finger_depth - s.palm_depth
     palm = base["palm"] + [
         gm.cylinder_x(0.0375, back - 0.015, back + 0.001),  # coupling
@@ -254,18 +253,43 @@ def _suction_detail(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
     return {"body": body}
 
 
-def _primitive(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
-    """The boxes-and-cylinders model (the paper's simplified-gripper ablation)."""
-    if s.is_suction:
-        h = s.cup_height
-        return {"body": [gm.cylinder_x(s.cup_radius, -h, 0.0),
-                         gm.cylinder_x(s.shaft_radius, -h - s.shaft_length, -h + 0.0005)]}
+def _box_model(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
+    """Palm box + one box per finger from the spec (the authors' Fetch box model; the detailed
+    model of a spec without meshes)."""
     front, back = -s.finger_depth, -s.finger_depth - s.palm_depth
     hw, hh = s.palm_width / 2, s.palm_height / 2
     fh = s.finger_height / 2
     return {
         "palm": [gm.box([back, -hw, -hh], [front, hw, hh])],
         "finger": [gm.box([front - 0.0005, 0.0, -fh], [0.0, s.finger_thickness, fh])],
+    }
+
+
+#: GraspNet-1Billion's collision volume behind the finger bases (graspnetAPI's "shifting" region,
+#: ``approach_dist``), m
+APPROACH_SLAB = 0.05
+
+
+def _primitive(s: EndEffectorSpec) -> dict[str, list[trimesh.Trimesh]]:
+    """The simplified gripper of the labelling methods the paper compares against (its
+    Sim-Grasp-Simplified-Gripper ablation): GraspNet-1Billion's cubes. The two finger boxes
+    (as in the detailed model, so sampling and the closing region are unchanged), a bar joining
+    the finger bases as thick and as tall as a finger, and the approach slab behind it
+    (:data:`APPROACH_SLAB` deep, as wide as the opening and as tall as a finger); the bar and
+    slab are capped at the palm's width. Nothing of the palm's height or of the wrist is
+    modelled: that is what lets the ablation pass grasps whose palm hits the neighbours.
+    Suction: a cylinder cup and a cylinder shaft (SuctionNet's cylinder)."""
+    if s.is_suction:
+        h = s.cup_height
+        return {"body": [gm.cylinder_x(s.cup_radius, -h, 0.0),
+                         gm.cylinder_x(s.shaft_radius, -h - s.shaft_length, -h + 0.0005)]}
+    front, t, fh = -s.finger_depth, s.finger_thickness, s.finger_height / 2
+    bar = min(s.max_width / 2 + t, s.palm_width / 2)
+    slab = min(s.max_width / 2, s.palm_width / 2)
+    return {
+        "palm": [gm.box([front - t, -bar, -fh], [front, bar, fh]),
+                 gm.box([front - t - APPROACH_SLAB, -slab, -fh], [front - t + 0.0005, slab, fh])],
+        "finger": _box_model(s)["finger"],
     }
 
 
@@ -291,7 +315,7 @@ class EndEffector:
             elif spec.name in _DETAIL:
                 detail = _DETAIL[spec.name](spec)
             else:
-                detail = _primitive(spec)
+                detail = _box_model(spec)
         self._detail = detail
         self._detail_meshes = detail_meshes or {}
         self._primitive = _primitive(spec)
@@ -383,7 +407,8 @@ class EndEffector:
         return trimesh.util.concatenate(pieces)
 
     def primitive_mesh(self, width: float | None = None, depth: float = 0.0) -> trimesh.Trimesh:
-        """The boxes-and-cylinders model (simplified-gripper ablation), same frame as mesh()."""
+        """The simplified model (GraspNet-style cubes / a cylinder cup; simplified-gripper
+        ablation), same frame as mesh()."""
         parts = self.convex_parts(width, depth, primitive=True)
         return trimesh.util.concatenate([m for ps in parts.values() for m in ps])
 

@@ -200,9 +200,9 @@ def check_gripper_collision(
     """(N,) bool collision-free for parallel-jaw poses (N, 4, 4) T_world_grasp.
 
     ``widths`` (N,) jaw openings (default: max), ``depths`` (N,) grasp depths (fingertips at
-    x = depth; default 0). ``primitive`` uses the boxes model. With ``target_ids`` (N,) the
-    result also requires ≥ ``min_points`` target surface samples inside the closing region
-    (:func:`check_closing_region`).
+    x = depth; default 0). ``primitive`` uses the simplified (GraspNet-style) model. With
+    ``target_ids`` (N,) the result also requires ≥ ``min_points`` target surface samples inside
+    the closing region (:func:`check_closing_region`).
     """
     P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
     if end_effector.is_suction:
@@ -306,7 +306,7 @@ class AnalyticResult:
 
     ``stages[name]`` is (M,) int8: 1 pass, 0 fail, −1 not evaluated. Parallel jaws:
     ``collision`` (detailed mesh), ``closing_region`` (≥ min points between the fingers),
-    ``collision_primitive`` (boxes model; ablations only). Suction: ``approach`` (cup + shaft
+    ``collision_primitive`` (simplified gripper; ablations only). Suction: ``approach`` (cup + shaft
     along the approach path), ``seal`` (spider web), ``seal_dexnet`` (ablations only).
     ``seal_reason`` (suction only) is the (M,) int8 :class:`SealFailure` code of ``seal``.
     ``passed`` is the conjunction of the method's own stages (not the ablations).
