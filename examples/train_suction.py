@@ -2,15 +2,21 @@
 
     python examples/train_suction.py --data DATA --out runs/pointnet [--minutes 10] [--evaluate]
 
-1. trains on ``SimSuctionDataset(DATA, "train", point_labels=True)`` through a
+1. trains on ``SimSuctionDataset(DATA, "train", transforms=SuctionFeatures(...))`` through a
    ``DataLoader(num_workers=2, collate_fn=collate)``: per point, will a 1.5 cm cup placed there
-   (along the point's normal) succeed? Inputs per point: position relative to the cloud centre,
-   normal (camera frame), height above the ground (through ``cam_pose``), colour. The network is a
-   shared MLP, a max-pooled global feature, and a per-point head on [point feature, global];
-   loss = binary cross-entropy with the positive class re-weighted;
+   (along the point's normal) succeed? Supervision comes from the stored candidates: a point
+   within ``label_radius`` of a candidate takes that candidate's label (success or failure, all
+   stages), every other point is ignored by the loss (a cloud point without a candidate nearby
+   is unknown, not a failure). Inputs per point (:class:`SuctionFeatures`, computed in the
+   loader's workers): position relative to the cloud centre, normal (camera frame), height above
+   the ground and the normal's world z (through ``cam_pose``), colour, and the local shape of its
+   12 nearest neighbours (PCA curvature, normal spread, neighbourhood size, largest depth
+   step). The network is a shared MLP, a max-pooled global feature, and a per-point head on
+   [point feature, global]; loss = binary cross-entropy with the positive class re-weighted;
 2. writes a submission in the evaluator's format (``docs/evaluation.md``) for the held-out split
-   (default ``test``): the best-scored points of each frame, off the ground, suction along the
-   outward normal;
+   (default ``test``): per frame the best-scored off-ground points after a greedy 2 cm
+   non-maximum suppression (the evaluator's NMS radius, so the submitted points are distinct
+   suctions), suction along the outward normal;
 3. with ``--evaluate``: runs ``simmees evaluate`` on it (and on the ``random`` baseline with
    ``--compare-random``) and prints the leaderboard.
 """
@@ -23,9 +29,11 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from torch import nn
 from torch.utils.data import DataLoader
 
@@ -35,23 +43,55 @@ from simmees.eval.submission import write_frame
 
 log = logging.getLogger("train_suction")
 GROUND_Z = 0.004  # m: points this low are the ground, never submitted (as the baselines do)
+NMS_RADIUS = 0.02  # m: the evaluator's suction NMS (docs/evaluation.md)
+NEIGHBOURS = 12
+#: per-point input channels of SuctionFeatures
+D_IN = 17
 
 
-def point_features(batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, N, 10) per-point inputs and (B, N) world heights from a collated batch."""
-    pts = batch["points"].float()                      # (B, N, 3) camera frame
-    nrm = batch["normals"].float()
-    col = batch["colors"].float()
-    cam = batch["cam_pose"].float()                    # (B, 4, 4) T_world_camera
-    z = torch.einsum("bj,bnj->bn", cam[:, 2, :3], pts) + cam[:, 2, 3][:, None]
-    rel = pts - pts.mean(dim=1, keepdim=True)
-    return torch.cat([rel, nrm, z[..., None], col], dim=-1), z
+class SuctionFeatures:
+    """Dataset transform ``(sample, rng) -> sample`` adding ``point_features`` (N, D_IN) float32
+    and ``point_target`` (N,) float32 (1 success, 0 failure, -1 unknown; see module docstring).
+    """
+
+    def __init__(self, label_radius: float = 0.01) -> None:
+        self.label_radius = float(label_radius)
+
+    def __repr__(self) -> str:
+        return f"SuctionFeatures(label_radius={self.label_radius})"
+
+    def __call__(self, sample: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
+        p = sample["points"].astype(np.float64)           # (N, 3) camera frame
+        n = sample["normals"].astype(np.float64)
+        cam = sample["cam_pose"].astype(np.float64)       # T_world_camera
+        z = p @ cam[2, :3] + cam[2, 3]                    # world height (m)
+        nz = n @ cam[2, :3]                               # normal's world z
+        dist, nb = cKDTree(p).query(p, k=NEIGHBOURS)
+        q = p[nb] - p[nb].mean(axis=1, keepdims=True)
+        lam = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", q, q))     # ascending
+        curvature = lam[:, 0] / np.maximum(lam.sum(axis=1), 1e-12)
+        spread = 1.0 - np.abs(np.einsum("nkj,nj->nk", n[nb], n)).min(axis=1)
+        step = np.abs(p[nb, 2] - p[:, None, 2]).max(axis=1)
+        local = np.stack([curvature * 10, spread, dist[:, -1] * 50, np.minimum(step, 0.1) * 20],
+                         axis=1)
+        feats = np.concatenate([p - p.mean(axis=0), n, z[:, None] * 5, nz[:, None],
+                                sample["colors"], local, (z < GROUND_Z)[:, None],
+                                np.abs(n[:, 2:3])], axis=1)
+        sample["point_features"] = feats.astype(np.float32)
+        target = np.full(len(p), -1.0, np.float32)
+        cand = sample["suction_points"]
+        if len(cand):
+            d, j = cKDTree(cand).query(p, k=1, distance_upper_bound=self.label_radius)
+            hit = np.isfinite(d) & (z >= GROUND_Z)
+            target[hit] = (sample["suction_success"][j[hit]] == 1).astype(np.float32)
+        sample["point_target"] = target
+        return sample
 
 
 class PointNetSeg(nn.Module):
     """Shared per-point MLP → max-pooled global feature → per-point logit."""
 
-    def __init__(self, d_in: int = 10, width: int = 64) -> None:
+    def __init__(self, d_in: int = D_IN, width: int = 64) -> None:
         super().__init__()
         self.local = nn.Sequential(nn.Linear(d_in, width), nn.ReLU(), nn.Linear(width, width),
                                    nn.ReLU())
@@ -65,56 +105,79 @@ class PointNetSeg(nn.Module):
         return self.head(torch.cat([f, g], dim=-1)).squeeze(-1)
 
 
+def _dataset(args: argparse.Namespace, split: str, points: int) -> SimSuctionDataset:
+    return SimSuctionDataset(args.data, split=split, cup=args.cup, num_points=points,
+                             seed=args.seed, transforms=SuctionFeatures(args.label_radius))
+
+
 def train(args: argparse.Namespace) -> PointNetSeg:
     torch.manual_seed(args.seed)
-    ds = SimSuctionDataset(args.data, split="train", cup=args.cup, num_points=args.points,
-                           point_labels=True, seed=args.seed)
+    ds = _dataset(args, "train", args.points)
     loader = DataLoader(ds, batch_size=args.batch, shuffle=True, num_workers=2,
                         collate_fn=collate, persistent_workers=False)
     model = PointNetSeg()
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
-    pos, tot = 0, 0
-    for i in range(min(len(ds), 16)):
-        lab = ds[i]["point_label"]
-        pos, tot = pos + int((lab == 1).sum()), tot + len(lab)
-    pos_weight = torch.tensor(min(50.0, (tot - pos) / max(pos, 1)))
-    log.info("%d training frames, positive points %.2f %%, pos_weight %.1f", len(ds),
-             100 * pos / max(tot, 1), float(pos_weight))
+    pos = neg = 0
+    for i in range(0, len(ds), max(1, len(ds) // 32)):
+        t = ds[i]["point_target"]
+        pos, neg = pos + int((t == 1).sum()), neg + int((t == 0).sum())
+    pos_weight = torch.tensor(min(20.0, neg / max(pos, 1)))
+    log.info("%d training frames; labelled points: %.1f %% positive; pos_weight %.1f", len(ds),
+             100 * pos / max(pos + neg, 1), float(pos_weight))
     t0, epoch = time.perf_counter(), 0
     while epoch < args.epochs and time.perf_counter() - t0 < 60 * args.minutes:
         ds.set_epoch(epoch)
         losses = []
         for batch in loader:
-            x, _ = point_features(batch)
-            y = (batch["point_label"] == 1).float()
-            loss = nn.functional.binary_cross_entropy_with_logits(model(x), y,
-                                                                  pos_weight=pos_weight)
+            y = batch["point_target"]
+            known = y >= 0
+            if not known.any():
+                continue
+            logits = model(batch["point_features"])
+            loss = nn.functional.binary_cross_entropy_with_logits(
+                logits[known], y[known], pos_weight=pos_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
-            losses.append(float(loss))
+            losses.append(loss.item())
         log.info("epoch %d: loss %.4f (%.0f s)", epoch, float(np.mean(losses)),
                  time.perf_counter() - t0)
         epoch += 1
     return model
 
 
+def nms_order(points: np.ndarray, scores: np.ndarray, radius: float, limit: int) -> np.ndarray:
+    """Indices of at most ``limit`` points by descending score, each farther than ``radius``
+    from every earlier one (greedy non-maximum suppression)."""
+    order = np.argsort(-scores)
+    tree = cKDTree(points)
+    dead = np.zeros(len(points), bool)
+    keep = []
+    for i in order:
+        if dead[i]:
+            continue
+        keep.append(i)
+        if len(keep) == limit:
+            break
+        dead[tree.query_ball_point(points[i], radius)] = True
+    return np.asarray(keep, np.int64)
+
+
 @torch.no_grad()
 def predict(model: PointNetSeg, args: argparse.Namespace, out: Path) -> int:
     """Write the submission for ``args.split``; returns the number of frames written."""
     model.eval()
-    ds = SimSuctionDataset(args.data, split=args.split, cup=args.cup,
-                           num_points=args.eval_points, seed=args.seed)
+    ds = _dataset(args, args.split, args.eval_points)
     for i in range(len(ds)):
         s = collate([ds[i]])
-        x, z = point_features(s)
-        score = torch.sigmoid(model(x))[0].numpy()
-        keep = np.flatnonzero(z[0].numpy() > GROUND_Z)
-        keep = keep[np.argsort(-score[keep])][: args.per_frame]
-        pts, nrm = s["points"][0].numpy()[keep], s["normals"][0].numpy()[keep]
+        score = torch.sigmoid(model(s["point_features"]))[0].numpy()
+        pts, nrm = s["points"][0].numpy(), s["normals"][0].numpy()
+        z = pts @ s["cam_pose"][0, 2, :3].numpy() + float(s["cam_pose"][0, 2, 3])
+        off = np.flatnonzero(z > GROUND_Z)
+        keep = off[nms_order(pts[off], score[off], NMS_RADIUS, args.per_frame)]
         m = ds.meta(i)
         write_frame(out, args.cup, m["scene_id"], m["frame_id"],
-                    suction_rows(score[keep], pts, nrm))
+                    suction_rows(score[keep], pts[keep], nrm[keep]))
     return len(ds)
 
 
@@ -130,9 +193,11 @@ def main() -> int:
     p.add_argument("--out", default="runs/pointnet_suction", help="run folder")
     p.add_argument("--cup", default="suction_15mm")
     p.add_argument("--split", default="test", help="held-out split to predict (default test)")
-    p.add_argument("--points", type=int, default=2048, help="points per training cloud")
+    p.add_argument("--points", type=int, default=4096, help="points per training cloud")
     p.add_argument("--eval-points", type=int, default=8192, help="points per predicted cloud")
-    p.add_argument("--per-frame", type=int, default=200, help="rows written per frame")
+    p.add_argument("--per-frame", type=int, default=100, help="rows written per frame")
+    p.add_argument("--label-radius", type=float, default=0.01,
+                   help="a point takes the label of a candidate this close (m)")
     p.add_argument("--batch", type=int, default=8)
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--epochs", type=int, default=40)
