@@ -5,12 +5,20 @@ the raw h5py read rate of the same bytes (same samples, no processing) measured 
 
 Without ``--root`` a 2-scene demo dataset (640 x 480 frames) is generated into a temp folder
 first. Targets (issue 7): >= 300 samples/s with 2 workers and >= 50 % of the raw read rate.
+
+The raw read is measured two ways on the same samples: as the issue defined it (h5py opens each
+dataset by path for every read, as a naive reader does; the opens cost about ten times the
+bytes) and with the datasets opened once per file (the bytes alone: decompression and copies).
+The target is judged against the first; the second is printed for reference. The machine's
+load average is printed before and after (a busy machine lowers every figure), and the CPU time
+per sample (main process + workers, the workers' start-up included) with each rate.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -23,9 +31,22 @@ from simmees.datasets import SimGraspDataset, collate
 from simmees.datasets.format import scene_filename
 
 
-def raw_read(ds: SimGraspDataset, indices: list[int]) -> tuple[float, float]:
-    """Samples/s and MB/s reading, with h5py only, the datasets a sample reads."""
+def _label_paths(f: h5py.File, gripper: str) -> list[str]:
+    base = f"end_effectors/{gripper}"
+    return ([f"{base}/candidates/{k}" for k in ("poses", "widths", "depths", "instance_ids")]
+            + [f"{base}/label"] + [f"{base}/stages/{k}" for k in f[f"{base}/stages"]])
+
+
+_FRAME_KEYS = ("depth", "instance_mask", "rgb", "K", "cam_pose", "visible_pixels")
+
+
+def raw_read(ds: SimGraspDataset, indices: list[int], open_once: bool = False
+             ) -> tuple[float, float]:
+    """Samples/s and MB/s reading, with h5py only, the datasets a sample reads: by path for
+    every read (``open_once=False``, the issue's definition) or from dataset handles opened once
+    per file."""
     files: dict[int, h5py.File] = {}
+    handles: dict[int, tuple[list[h5py.Dataset], list[h5py.Dataset]]] = {}
     nbytes = 0
     base = f"end_effectors/{ds.gripper}"
     t0 = time.perf_counter()
@@ -34,7 +55,17 @@ def raw_read(ds: SimGraspDataset, indices: list[int]) -> tuple[float, float]:
         f = files.get(scene)
         if f is None:
             f = files[scene] = h5py.File(ds.root / "scenes" / scene_filename(scene), "r")
-        for key in ("depth", "instance_mask", "rgb", "K", "cam_pose", "visible_pixels"):
+            if open_once:
+                handles[scene] = ([f[f"frames/{k}"] for k in _FRAME_KEYS],
+                                  [f[p] for p in _label_paths(f, ds.gripper)])
+        if open_once:
+            per_frame, whole = handles[scene]
+            for d in per_frame:
+                nbytes += d[frame].nbytes
+            for d in whole:
+                nbytes += d[()].nbytes
+            continue
+        for key in _FRAME_KEYS:
             nbytes += f[f"frames/{key}"][frame].nbytes
         for key in ("poses", "widths", "depths", "instance_ids"):
             nbytes += f[f"{base}/candidates/{key}"][()].nbytes
@@ -47,19 +78,29 @@ def raw_read(ds: SimGraspDataset, indices: list[int]) -> tuple[float, float]:
     return len(indices) / dt, nbytes / dt / 1e6
 
 
-def loader_rate(ds: SimGraspDataset, n: int, workers: int, batch: int) -> float:
+def _cpu_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def loader_rate(ds: SimGraspDataset, n: int, workers: int, batch: int) -> tuple[float, float]:
+    """Steady samples/s (after the first batch) and CPU ms per sample (main + workers)."""
     sampler = RandomSampler(ds, replacement=True, num_samples=n,
                             generator=torch.Generator().manual_seed(0))
     loader = DataLoader(ds, batch_size=batch, sampler=sampler, collate_fn=collate,
                         num_workers=workers, persistent_workers=False,
                         prefetch_factor=4 if workers else None)
+    cpu0 = time.process_time() + _cpu_children()
     it = iter(loader)
-    next(it)  # start-up (worker spawn, first file opens) is not the steady rate
+    first = len(next(it)["meta"])  # start-up (worker spawn, first file opens) is not the rate
     t0 = time.perf_counter()
     count = 0
     for b in it:
         count += len(b["meta"])
-    return count / (time.perf_counter() - t0)
+    rate = count / (time.perf_counter() - t0)
+    del it  # the workers exit, so their CPU time is counted
+    cpu = time.process_time() + _cpu_children() - cpu0
+    return rate, 1e3 * cpu / (count + first)
 
 
 def main() -> None:
@@ -83,14 +124,21 @@ def main() -> None:
           f"image >= {w}x{h}, {len(s['grasp_poses'])} grasps in sample 0")
     idx = torch.randint(len(ds), (args.samples,), generator=torch.Generator().manual_seed(1))
     indices = idx.tolist()
+    load0 = os.getloadavg()
     raw_read(ds, indices[:20])  # warm the page cache like the loaders get
     raw, mbs = raw_read(ds, indices)
+    raw_open, mbs_open = raw_read(ds, indices, open_once=True)
     rates = {w: loader_rate(ds, args.samples, w, args.batch) for w in (0, 2)}
+    load1 = os.getloadavg()
+    print(f"  load average (1 min) {load0[0]:.2f} before, {load1[0]:.2f} after")
     print(f"  raw h5py read of the same bytes: {raw:8.1f} samples/s ({mbs:.0f} MB/s)")
-    for w, r in rates.items():
+    print(f"  raw, datasets opened once:       {raw_open:8.1f} samples/s ({mbs_open:.0f} MB/s)")
+    for w, (r, cpu) in rates.items():
         print(f"  DataLoader num_workers={w}:        {r:8.1f} samples/s "
-              f"({100 * r / raw:.0f} % of raw)")
-    ok = rates[2] >= 300 and rates[2] >= 0.5 * raw
+              f"({100 * r / raw:.0f} % of raw, {100 * r / raw_open:.0f} % of opened once; "
+              f"{cpu:.2f} ms CPU/sample)")
+    r2 = rates[2][0]
+    ok = r2 >= 300 and r2 >= 0.5 * raw
     print(f"  targets (>= 300 samples/s and >= 50 % of raw with 2 workers): "
           f"{'met' if ok else 'NOT met'}")
 

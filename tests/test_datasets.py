@@ -2,6 +2,7 @@
 resampling rule, collate, transforms, workers, errors, splits, the docs example."""
 
 import json
+import pickle
 import re
 import shutil
 import subprocess
@@ -24,8 +25,9 @@ from simmees.datasets import (
     collate,
     collate_pad,
 )
+from simmees.datasets.base import ArrayCache
 from simmees.datasets.format import read_scene, scene_filename
-from simmees.datasets.pointcloud import resample_indices
+from simmees.datasets.pointcloud import frame_cloud, pixel_normals, resample_indices
 from simmees.datasets.splits import check_splits, make_splits, object_splits
 from simmees.datasets.transforms import Compose, Jitter, RandomCrop, RandomSE3Vertical, Subsample
 
@@ -225,6 +227,144 @@ def test_transforms_move_points_and_grasps_together(root):
     assert len(cc["grasp_poses"]) == len(cc["grasp_success"]) == len(cc["grasp_stage_dynamics"])
 
 
+def _same_sample(a, b):
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(_same_sample(a[k], b[k]) for k in a)
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    return a == b
+
+
+def test_scene_array_cache_is_bounded_and_changes_no_value(root):
+    uncached = SimMEESDataset(root, num_points=300, point_labels=True, cache_bytes=0)
+    cached = SimMEESDataset(root, num_points=300, point_labels=True)
+    small = SimMEESDataset(root, num_points=300, point_labels=True, cache_bytes=3000)
+    for _ in range(2):  # the second pass is served from the caches
+        for i in range(len(cached)):
+            ref = uncached[i]
+            assert _same_sample(cached[i], ref) and _same_sample(small[i], ref)
+            assert small._cache.nbytes <= 3000
+    assert len(uncached._cache) == 0 and cached._cache.hits > cached._cache.misses > 0
+    assert 0 < len(small._cache) < len(cached._cache)
+    assert all(not a.flags.writeable for a in cached._cache._arrays.values())
+    s = cached[0]  # what a sample holds is its own: writing it changes no later sample
+    s["K"][:] = 0
+    s["end_effectors"]["fetch"]["grasp_poses"][:] = 0
+    assert _same_sample(cached[0], uncached[0])
+    frames = SimMEESFrames(root)
+    f = frames[0]
+    f["visible_pixels"][:] = -1
+    f["boxes_2d"][:] = -7
+    assert _same_sample(frames[0], SimMEESFrames(root, cache_bytes=0)[0])
+    assert len(pickle.loads(pickle.dumps(cached))._cache) == 0  # not shipped to workers
+    cached.close()
+    assert len(cached._cache) == 0 and cached._cache.nbytes == 0
+
+    loads = []
+    lru = ArrayCache(max_bytes=3 * (800 + 128))
+
+    def load(k):
+        return lambda: loads.append(k) or np.full(100, k, np.float64)  # 800 bytes each
+
+    for k in (1, 2, 3, 1, 4):  # 4 evicts the least recently used: 2
+        assert np.array_equal(lru.get(k, load(k)), np.full(100, k))
+    assert loads == [1, 2, 3, 4] and sorted(lru._arrays) == [1, 3, 4]
+    assert lru.nbytes == 3 * (800 + 128) and (lru.hits, lru.misses) == (1, 4)
+    big = lru.get("big", lambda: np.zeros(1000))  # larger than the budget: served, not kept
+    assert len(big) == 1000 and "big" not in lru._arrays and lru.nbytes <= lru.max_bytes
+
+
+def test_reused_image_buffers_never_reach_a_sample(root):
+    ds = SimGraspDataset(root, gripper="fetch", num_points=500)
+    first = ds[0]
+    kept = {k: v.copy() for k, v in first.items() if isinstance(v, np.ndarray)}
+    for i in range(1, len(ds)):
+        ds[i]  # reads other frames into the same buffers
+    assert all(np.array_equal(first[k], v) for k, v in kept.items())
+    assert _same_sample(ds[0], first)
+
+
+def _reference_normals(depth, K, u, v):
+    """The documented normal rule, written out with 2-D indexing (the reader's fast path pads
+    the image and gathers flat neighbours; it must give the same bits)."""
+    h, w = depth.shape
+    z = depth[v, u].astype(np.float32)
+
+    def deriv(du, dv):
+        up, vp, um, vm = u + du, v + dv, u - du, v - dv
+        zp = depth[np.minimum(vp, h - 1), np.minimum(up, w - 1)]
+        zm = depth[np.maximum(vm, 0), np.maximum(um, 0)]
+        dp, dm = zp - z, z - zm
+        tol = 0.1 * z
+        ok_p = (up < w) & (vp < h) & (zp > 0) & (np.abs(dp) <= tol)
+        ok_m = (um >= 0) & (vm >= 0) & (zm > 0) & (np.abs(dm) <= tol)
+        agree = np.abs(dp - dm) <= 0.5 * np.maximum(np.abs(dp), np.abs(dm)) + 1e-7
+        smaller = np.where(np.abs(dp) <= np.abs(dm), dp, dm)
+        d = np.where(ok_p, dp, np.where(ok_m, dm, 0.0))
+        return np.where(ok_p & ok_m, np.where(agree, 0.5 * (dp + dm), smaller), d)
+
+    a, b = deriv(1, 0), deriv(0, 1)
+    fx, fy, cx, cy = (np.float32(x) for x in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
+    n = np.stack([fx * a, fy * b, -(z + (u.astype(np.float32) - cx) * a
+                                    + (v.astype(np.float32) - cy) * b)], axis=1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def test_cloud_fast_path_gives_the_reference_bits():
+    K = np.array([[120.0, 0, 80.5], [0, 118.0, 60.5], [0, 0, 1]])
+    for seed in range(6):
+        r = np.random.default_rng(seed)
+        depth = (1 + 0.02 * np.cumsum(r.standard_normal((120, 160)), axis=1)).astype(np.float32)
+        depth[r.random(depth.shape) < 0.15] = 0  # holes
+        depth[r.random(depth.shape) < 0.1] *= 1.2  # jumps
+        if seed % 2:
+            depth[:, :3] = 0  # a border without returns
+        inst = r.integers(0, 4, depth.shape).astype(np.uint16)
+        rgb = r.integers(0, 256, (*depth.shape, 3), dtype=np.uint8)
+        n_valid = int((depth > 0).sum())
+        for num in (500, n_valid + 300):  # without and with replacement
+            c = frame_cloud(depth, K, inst, num, np.random.default_rng(seed), rgb=rgb)
+            pix = np.flatnonzero(depth.ravel() > 0)[
+                resample_indices(n_valid, num, np.random.default_rng(seed))]
+            v, u = np.divmod(pix, 160)
+            assert np.array_equal(c["point_pixel"], np.stack([v, u], 1).astype(np.int32))
+            z = depth.ravel()[pix].astype(np.float64)
+            pts = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], 1)
+            assert np.array_equal(c["points"], pts.astype(np.float32))
+            ref = _reference_normals(depth, K, u, v)
+            assert np.array_equal(c["normals"].view(np.int32), ref.view(np.int32))
+            assert np.array_equal(pixel_normals(depth, K, u, v), c["normals"])
+            assert np.array_equal(c["colors"],
+                                  rgb.reshape(-1, 3)[pix].astype(np.float32) / np.float32(255))
+            assert np.array_equal(c["point_instance"], inst.ravel()[pix].astype(np.int32))
+
+
+def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch):
+    samples = [SimMEESDataset(root, num_points=200, point_labels=True)[i] for i in range(3)]
+    frames = [SimMEESFrames(root)[i] for i in range(2)]
+    plain = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    shared = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
+
+    def tensors(b):
+        for v in b.values():
+            if isinstance(v, dict):
+                yield from tensors(v)
+            elif isinstance(v, torch.Tensor):
+                yield v
+
+    for p, s in zip(plain, shared, strict=True):
+        tp, ts = list(tensors(p)), list(tensors(s))
+        assert list(p) == list(s) and len(tp) == len(ts)
+        for a, b in zip(tp, ts, strict=True):
+            assert a.dtype == b.dtype and a.shape == b.shape and a.stride() == b.stride()
+            assert torch.equal(a, b)
+        full = [t for t in ts if t.numel()]
+        assert all(t.is_shared() for t in full)
+        assert len({t.untyped_storage().data_ptr() for t in full}) == 1
+        assert not any(t.is_shared() for t in tp)
+
+
 def test_workers_give_identical_batches(root):
     ds = SimMEESDataset(root, num_points=256, point_labels=True,
                         transforms=Compose([RandomSE3Vertical(), Jitter()]))
@@ -235,6 +375,7 @@ def test_workers_give_identical_batches(root):
                                    collate_fn=collate, num_workers=workers)))
         if workers:
             assert not ds._files  # the workers opened their own handles, the parent none
+            assert len(ds._cache) == 0 and out[0][0]["points"].is_shared()
     assert len(out[0]) == len(out[1]) == (len(ds) + 1) // 2 > 0
 
     def same(x, y):

@@ -4,28 +4,37 @@ One sample = one frame of one scene. A dataset object holds only the root path, 
 and two small index arrays (scene id and frame number per sample); HDF5 files are opened on first
 use in the process that reads them (each DataLoader worker opens its own handles, at most
 ``max_open_files`` at a time), never in ``__init__``, and handles are dropped when the object is
-pickled or forked. Per-sample randomness comes from :meth:`SceneFrameDataset.rng`, seeded from
-``(seed, epoch, index)``, so a sample does not depend on which worker produced it.
+pickled or forked. Per-scene arrays that every frame of a scene shares (intrinsics, camera poses,
+visible pixel counts, grasp candidates and verdicts) are read once per process and kept in a
+least-recently-used :class:`ArrayCache` of at most ``cache_bytes``. Per-sample randomness comes
+from :meth:`SceneFrameDataset.rng`, seeded from ``(seed, epoch, index)``, so a sample does not
+depend on which worker produced it.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import threading
 from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
+from h5py import h5s
 
 from simmees.datasets.format import scene_filename
 from simmees.datasets.manifest import read_manifest
 
-__all__ = ["CachedFile", "DatasetNotFoundError", "SceneFrameDataset", "GENERATE_HINT",
-           "valid_split_names"]
+__all__ = ["ArrayCache", "CachedFile", "DatasetNotFoundError", "SceneArrays", "SceneFrameDataset",
+           "SceneSource", "GENERATE_HINT", "valid_split_names"]
 
 log = logging.getLogger(__name__)
+
+#: bytes an :class:`ArrayCache` entry counts for on top of its data
+ENTRY_OVERHEAD = 128
 
 GENERATE_HINT = ("generate one with `simmees generate --preset demo --out {root}` (rerunning the "
                  "same command resumes an interrupted run and skips complete scenes)")
@@ -59,6 +68,40 @@ class CachedFile:
         """``file[path][index]`` as an array (``index=()`` reads all)."""
         return np.asarray(self.dataset(path)[index])
 
+    def array(self, path: str) -> np.ndarray:
+        """The whole dataset ``path`` (what :meth:`SceneArrays.array` caches)."""
+        return self.read(path)
+
+    def read_frame(self, path: str, frame: int, out: np.ndarray | None = None,
+                   at: tuple[int, ...] | None = None) -> np.ndarray:
+        """Frame ``frame`` of the (F, ...) dataset ``path``, read by HDF5 straight into ``out``
+        (default: a new array of the frame's shape), at offset ``at`` of ``out`` (e.g. inside
+        a padded buffer); returns ``out``. The same values as ``file[path][frame]``, without
+        h5py's selection parsing."""
+        ds = self.dataset(path)
+        n, shape = ds.shape[0], tuple(ds.shape[1:])
+        if not 0 <= frame < n:
+            raise IndexError(f"frame {frame} out of range for {path!r} with {n} frames")
+        if not shape or 0 in shape:  # nothing for the low-level path to win
+            arr = np.asarray(ds[frame])
+            if out is None:
+                return arr
+            start = tuple(at) if at is not None else (0,) * out.ndim
+            out[tuple(slice(s, s + d) for s, d in zip(start, arr.shape, strict=True))] = arr
+            return out
+        if out is None:
+            out = np.empty(shape, ds.dtype)
+        if not out.flags.c_contiguous or out.dtype != ds.dtype:
+            raise ValueError("out must be a C-contiguous array of the dataset's dtype")
+        fspace = ds.id.get_space()
+        fspace.select_hyperslab((frame,) + (0,) * len(shape), (1, *shape))
+        mspace = h5s.create_simple(out.shape)
+        if at is not None or out.shape != shape:
+            start = tuple(at) if at is not None else (0,) * out.ndim
+            mspace.select_hyperslab(start, shape)
+        ds.id.read(mspace, fspace, out)
+        return out
+
     def keys(self, path: str) -> list[str]:
         """Sorted member names of group ``path``."""
         k = self._keys.get(path)
@@ -69,6 +112,79 @@ class CachedFile:
     def close(self) -> None:
         self._ds.clear()
         self.file.close()
+
+
+class ArrayCache:
+    """Arrays by key, least recently used dropped first once they hold more than ``max_bytes``
+    in total (an array larger than that is returned but not kept). Cached arrays are read-only:
+    callers copy what they hand out. One per dataset object and process, so its memory is
+    bounded per DataLoader worker and does not grow with epochs."""
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = int(max_bytes)
+        self._arrays: OrderedDict[Hashable, np.ndarray] = OrderedDict()
+        self.nbytes = 0
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, key: Hashable, load: Callable[[], np.ndarray]) -> np.ndarray:
+        arr = self._arrays.get(key)
+        if arr is not None:
+            self._arrays.move_to_end(key)
+            self.hits += 1
+            return arr
+        self.misses += 1
+        arr = np.asarray(load())
+        arr.flags.writeable = False
+        size = self.size(arr)
+        if size <= self.max_bytes:
+            self._arrays[key] = arr
+            self.nbytes += size
+            while self.nbytes > self.max_bytes:
+                _, old = self._arrays.popitem(last=False)
+                self.nbytes -= self.size(old)
+        return arr
+
+    @staticmethod
+    def size(arr: np.ndarray) -> int:
+        """Bytes an entry counts for: its data plus a fixed overhead (so empty arrays count)."""
+        return int(arr.nbytes) + ENTRY_OVERHEAD
+
+    def clear(self) -> None:
+        self._arrays.clear()
+        self.nbytes = 0
+
+    def __len__(self) -> int:
+        return len(self._arrays)
+
+    def __repr__(self) -> str:
+        return (f"ArrayCache({len(self)} arrays, {self.nbytes} of {self.max_bytes} bytes, "
+                f"{self.hits} hits, {self.misses} misses)")
+
+
+class SceneArrays:
+    """One scene's file with whole-array reads served from the dataset's :class:`ArrayCache`
+    (``array``), group listings (``keys``) and frame reads (``read_frame``)."""
+
+    def __init__(self, file: CachedFile, cache: ArrayCache, scene_id: int) -> None:
+        self.file = file
+        self.cache = cache
+        self.scene_id = int(scene_id)
+
+    def array(self, path: str) -> np.ndarray:
+        """The whole dataset ``path``, read-only (copy before modifying or handing out)."""
+        return self.cache.get((self.scene_id, path), lambda: self.file.read(path))
+
+    def keys(self, path: str) -> list[str]:
+        return self.file.keys(path)
+
+    def read_frame(self, path: str, frame: int, out: np.ndarray | None = None,
+                   at: tuple[int, ...] | None = None) -> np.ndarray:
+        return self.file.read_frame(path, frame, out, at)
+
+
+#: what the label readers take: an open file, or one with cached whole-array reads
+SceneSource = CachedFile | SceneArrays
 
 
 class SceneFrameDataset:
@@ -86,11 +202,13 @@ class SceneFrameDataset:
         skip_incomplete: drop scenes of the split that are not complete (with a warning) instead
             of raising :class:`DatasetNotFoundError`.
         max_open_files: HDF5 handles kept open per process (least recently used are closed).
+        cache_bytes: bytes of per-scene arrays (camera, visibility, candidates, verdicts) kept
+            per process (:class:`ArrayCache`; 0 reads them from the file for every sample).
     """
 
     def __init__(
         self, root: str | Path, split: str = "train", transforms: Any = None, seed: int = 0,
-        skip_incomplete: bool = False, max_open_files: int = 64,
+        skip_incomplete: bool = False, max_open_files: int = 64, cache_bytes: int = 32 << 20,
     ) -> None:
         self.root = Path(root)
         self.split = str(split)
@@ -108,6 +226,9 @@ class SceneFrameDataset:
         self._frame_of = (np.concatenate([np.arange(c, dtype=np.int32) for c in counts])
                           if counts else np.zeros(0, np.int32))
         self._files: OrderedDict[int, CachedFile] = OrderedDict()
+        self.cache_bytes = int(cache_bytes)
+        self._cache = ArrayCache(self.cache_bytes)
+        self._local = threading.local()
         self._pid = os.getpid()
 
     # ----------------------------------------------------------------- validation
@@ -190,19 +311,38 @@ class SceneFrameDataset:
             self._files.move_to_end(scene_id)
         return f
 
+    def _buffer(self, name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+        """A scratch array of this thread, reused from sample to sample (one per ``name``;
+        a new one when the shape or dtype changes). Allocating the frame-sized arrays afresh
+        for every sample costs page faults; nothing a sample holds may be a buffer."""
+        bufs = self._local.__dict__.setdefault("buffers", {})
+        buf = bufs.get(name)
+        if buf is None or buf.shape != tuple(shape) or buf.dtype != dtype:
+            buf = bufs[name] = np.empty(shape, dtype)
+        return buf
+
+    def _scene(self, scene_id: int) -> SceneArrays:
+        """The scene's open file with cached whole-array reads."""
+        return SceneArrays(self._file(scene_id), self._cache, scene_id)
+
     def close(self) -> None:
-        """Close this process's HDF5 handles (they reopen on the next access)."""
+        """Close this process's HDF5 handles (they reopen on the next access) and empty its
+        array cache."""
         for f in self._files.values():
             f.close()
         self._files = OrderedDict()
+        self._cache.clear()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_files"] = OrderedDict()
+        state["_cache"] = ArrayCache(self.cache_bytes)
+        del state["_local"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._local = threading.local()
         self._pid = os.getpid()
 
     # ----------------------------------------------------------------- randomness / meta

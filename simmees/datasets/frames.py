@@ -52,18 +52,18 @@ class SimMEESFrames(SceneFrameDataset):
 
     def __getitem__(self, index: int) -> dict[str, Any]:
         scene, frame = self.locate(index)
-        f = self._file(scene)
+        f = self._scene(scene)
         out: dict[str, Any] = {}
         for key in self.keys:
             if key in _IMAGES:
-                out[key] = f.read(f"frames/{key}", frame).astype(_IMAGES[key], copy=False)
+                out[key] = f.read_frame(f"frames/{key}", frame).astype(_IMAGES[key], copy=False)
             elif key in ("K", "cam_pose", "boxes_2d", "visible_pixels"):
-                arr = f.read(f"frames/{key}", frame)
-                out[key] = arr.astype(np.float32) if arr.dtype.kind == "f" else arr
+                arr = f.array(f"frames/{key}")[frame]  # cached per scene: copy it out
+                out[key] = arr.astype(np.float32) if arr.dtype.kind == "f" else arr.copy()
             elif key == "object_ids":
-                out[key] = f.read("scene/object_id").astype(np.int32)
+                out[key] = f.array("scene/object_id").astype(np.int32)
             else:
-                arr = f.read(f"frames/{key}")
+                arr = f.array(f"frames/{key}")
                 out[key] = arr.astype(np.float32 if arr.dtype.kind == "f" else np.int32)
         return self._finish(out, index)
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from simmees.datasets.base import CachedFile
+from simmees.datasets.base import SceneSource
 from simmees.datasets.pointcloud import PointCloudDataset
 
 __all__ = ["GRIPPERS", "SimGraspDataset", "parallel_jaw_labels", "check_end_effector"]
@@ -27,16 +27,16 @@ def check_end_effector(name: str, family: tuple[str, ...], available: tuple[str,
     return name
 
 
-def _visible_selection(f: CachedFile, base: str, visible: np.ndarray) -> np.ndarray:
-    return np.flatnonzero(np.isin(f.read(f"{base}/candidates/instance_ids"), visible))
+def _visible_selection(f: SceneSource, base: str, visible: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(np.isin(f.array(f"{base}/candidates/instance_ids"), visible))
 
 
-def _stages(f: CachedFile, base: str, sel: np.ndarray, prefix: str) -> dict[str, np.ndarray]:
-    return {f"{prefix}_stage_{k}": f.read(f"{base}/stages/{k}")[sel].astype(np.int8)
+def _stages(f: SceneSource, base: str, sel: np.ndarray, prefix: str) -> dict[str, np.ndarray]:
+    return {f"{prefix}_stage_{k}": f.array(f"{base}/stages/{k}")[sel].astype(np.int8)
             for k in f.keys(f"{base}/stages")}
 
 
-def parallel_jaw_labels(f: CachedFile, name: str, visible: np.ndarray,
+def parallel_jaw_labels(f: SceneSource, name: str, visible: np.ndarray,
                         T_cam_world: np.ndarray) -> dict[str, np.ndarray]:
     """Grasps of end effector ``name`` on the ``visible`` instances, camera frame.
 
@@ -50,11 +50,11 @@ def parallel_jaw_labels(f: CachedFile, name: str, visible: np.ndarray,
     sel = _visible_selection(f, base, visible)
     c = f"{base}/candidates"
     out = {
-        "grasp_poses": np.matmul(T_cam_world, f.read(f"{c}/poses")[sel]).astype(np.float32),
-        "grasp_widths": f.read(f"{c}/widths")[sel].astype(np.float32),
-        "grasp_depths": f.read(f"{c}/depths")[sel].astype(np.float32),
-        "grasp_instance": f.read(f"{c}/instance_ids")[sel].astype(np.int32),
-        "grasp_success": f.read(f"{base}/label")[sel].astype(np.int8),
+        "grasp_poses": np.matmul(T_cam_world, f.array(f"{c}/poses")[sel]).astype(np.float32),
+        "grasp_widths": f.array(f"{c}/widths")[sel].astype(np.float32),
+        "grasp_depths": f.array(f"{c}/depths")[sel].astype(np.float32),
+        "grasp_instance": f.array(f"{c}/instance_ids")[sel].astype(np.int32),
+        "grasp_success": f.array(f"{base}/label")[sel].astype(np.int8),
         "grasp_candidate_id": sel.astype(np.int32),
     }
     out.update(_stages(f, base, sel, "grasp"))

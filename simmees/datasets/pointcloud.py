@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from simmees.datasets.base import CachedFile, SceneFrameDataset
+from simmees.datasets.base import SceneArrays, SceneFrameDataset
 
-__all__ = ["backproject", "resample_indices", "pixel_normals", "frame_cloud",
-           "PointCloudDataset"]
+__all__ = ["backproject", "resample_indices", "pixel_normals", "frame_cloud", "pad_depth",
+           "padded_cloud", "PointCloudDataset"]
 
 MAX_JUMP = 0.1
 
@@ -42,32 +42,73 @@ def resample_indices(num_valid: int, num_points: int, rng: np.random.Generator) 
 def backproject(u: np.ndarray, v: np.ndarray, z: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Pixels (column ``u``, row ``v``) at z-depth ``z`` (m) -> (n, 3) float32 camera points."""
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    x = (u - cx) * z / fx
-    y = (v - cy) * z / fy
-    return np.stack([x, y, z], axis=-1).astype(np.float32)
+    u, v, z = np.asarray(u), np.asarray(v), np.asarray(z)
+    out = np.empty((*np.broadcast_shapes(u.shape, v.shape, z.shape), 3), np.float32)
+    out[..., 0] = (u - cx) * z / fx  # computed in the inputs' precision, rounded once
+    out[..., 1] = (v - cy) * z / fy
+    out[..., 2] = z
+    return out
 
 
-def _derivative(depth: np.ndarray, u: np.ndarray, v: np.ndarray, z: np.ndarray,
-                du: int, dv: int) -> np.ndarray:
-    """dz per pixel step along (du, dv) from the two neighbours: each is usable when it has a
-    return within ``MAX_JUMP * z`` of ``z``; central difference when both are usable and agree
-    (within a factor 2), else the smaller one-sided difference (the other side is across an
-    edge), the only usable one, or 0 when none is."""
+def pad_depth(depth: np.ndarray) -> np.ndarray:
+    """``depth`` (h, w) inside a zero border: (h + 2, w + 1), pixel (v, u) at [v + 1, u].
+
+    Raveled, the neighbours of padded flat index ``q`` are ``q ± 1`` (row) and ``q ± (w + 1)``
+    (column); off the image they land on the zero border (row 0, row h + 1, column w, which is
+    also left of column 0 of the next row), which has no return."""
     h, w = depth.shape
-    up, vp = u + du, v + dv
-    um, vm = u - du, v - dv
-    zp = depth[np.minimum(vp, h - 1), np.minimum(up, w - 1)]
-    zm = depth[np.maximum(vm, 0), np.maximum(um, 0)]
-    dp, dm = zp - z, z - zm
+    out = np.empty((h + 2, w + 1), depth.dtype)
+    _zero_border(out)
+    out[1:h + 1, :w] = depth
+    return out
+
+
+def _zero_border(padded: np.ndarray) -> None:
+    padded[0] = 0
+    padded[-1] = 0
+    padded[:, -1] = 0
+
+
+def _derivative(flat: np.ndarray, q: np.ndarray, z: np.ndarray, step: int) -> np.ndarray:
+    """dz per pixel step from the neighbours ``q ± step`` of the padded flat depth (see
+    :func:`pad_depth`): each is usable when it has a return within ``MAX_JUMP * z`` of ``z``;
+    central difference when both are usable and agree (within a factor 2), else the smaller
+    one-sided difference (the other side is across an edge), the only usable one, or 0 when
+    none is."""
+    zp = flat.take(q + step)
+    zm = flat.take(q - step)
+    dp = zp - z
+    dm = z - zm
     tol = MAX_JUMP * z
-    ok_p = (up < w) & (vp < h) & (zp > 0) & (np.abs(dp) <= tol)
-    ok_m = (um >= 0) & (vm >= 0) & (zm > 0) & (np.abs(dm) <= tol)
+    adp = np.abs(dp)
+    adm = np.abs(dm)
+    ok_p = (adp <= tol) & (zp > 0)
+    ok_m = (adm <= tol) & (zm > 0)
     both = ok_p & ok_m
-    agree = np.abs(dp - dm) <= 0.5 * np.maximum(np.abs(dp), np.abs(dm)) + 1e-7
-    smaller = np.where(np.abs(dp) <= np.abs(dm), dp, dm)
-    d = np.where(ok_p, dp, np.where(ok_m, dm, 0.0))
-    d = np.where(both, np.where(agree, 0.5 * (dp + dm), smaller), d)
-    return d.astype(np.float32)
+    use_p = ok_p & ~(both & (adm < adp))  # the only usable side, or the smaller of the two
+    out = np.where(use_p, dp, np.where(ok_m, dm, 0.0))
+    central = np.abs(dp - dm) <= 0.5 * np.maximum(adp, adm) + 1e-7
+    central &= both
+    np.copyto(out, 0.5 * (dp + dm), where=central)
+    return out.astype(np.float32, copy=False)
+
+
+def _normals_padded(flat: np.ndarray, stride: int, q: np.ndarray, u: np.ndarray, v: np.ndarray,
+                    K: np.ndarray) -> np.ndarray:
+    fx, fy, cx, cy = (np.float32(K[0, 0]), np.float32(K[1, 1]), np.float32(K[0, 2]),
+                      np.float32(K[1, 2]))
+    z = flat.take(q).astype(np.float32, copy=False)
+    a = _derivative(flat, q, z, 1)
+    b = _derivative(flat, q, z, stride)
+    nx = fx * a
+    ny = fy * b
+    nz = -(z + (u.astype(np.float32) - cx) * a + (v.astype(np.float32) - cy) * b)
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)  # = np.linalg.norm(n, axis=1), same rounding
+    n = np.empty((len(q), 3), np.float32)
+    np.divide(nx, norm, out=n[:, 0])
+    np.divide(ny, norm, out=n[:, 1])
+    np.divide(nz, norm, out=n[:, 2])
+    return n
 
 
 def pixel_normals(depth: np.ndarray, K: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -76,17 +117,49 @@ def pixel_normals(depth: np.ndarray, K: np.ndarray, u: np.ndarray, v: np.ndarray
     With a = dz/du, b = dz/dv, the cross product of the back-projected pixel derivatives is
     parallel to ``(fx a, fy b, -(z + (u - cx) a + (v - cy) b))``; its dot product with the
     point is -z² < 0, so it always faces the camera."""
-    fx, fy, cx, cy = (np.float32(K[0, 0]), np.float32(K[1, 1]), np.float32(K[0, 2]),
-                      np.float32(K[1, 2]))
-    z = depth[v, u].astype(np.float32)
-    a = _derivative(depth, u, v, z, 1, 0)
-    b = _derivative(depth, u, v, z, 0, 1)
-    n = np.empty((len(u), 3), np.float32)
-    n[:, 0] = fx * a
-    n[:, 1] = fy * b
-    n[:, 2] = -(z + (u.astype(np.float32) - cx) * a + (v.astype(np.float32) - cy) * b)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    return n
+    u, v = np.asarray(u), np.asarray(v)
+    w = depth.shape[1]
+    q = (v + 1) * (w + 1) + u
+    return _normals_padded(pad_depth(depth).ravel(), w + 1, q, u, v, K)
+
+
+def padded_cloud(
+    padded: np.ndarray, K: np.ndarray, instance_mask: np.ndarray, num_points: int,
+    rng: np.random.Generator, rgb: np.ndarray | None = None, max_depth: float | None = None,
+    normals: bool = True,
+) -> dict[str, np.ndarray]:
+    """:func:`frame_cloud` of the depth image inside ``padded`` (the layout of
+    :func:`pad_depth`; its border must be zero), without copying the image."""
+    stride = padded.shape[1]
+    w = stride - 1
+    flat = padded.ravel()
+    ok = flat > 0  # the border has no return, so the valid pixels keep their raster order
+    if max_depth is not None:
+        ok &= flat <= max_depth
+    count = int(np.count_nonzero(ok))
+    if count == (padded.shape[0] - 2) * w:  # every pixel has a return: no index list needed
+        pix = resample_indices(count, int(num_points), rng)
+        v, u = np.divmod(pix, w)
+        q = (v + 1) * stride + u
+    else:
+        q = np.flatnonzero(ok)[resample_indices(count, int(num_points), rng)]
+        v, u = np.divmod(q, stride)
+        v -= 1
+        pix = v * w + u
+    out = {"points": backproject(u.astype(np.float64), v.astype(np.float64),
+                                 flat[q].astype(np.float64), K)}
+    if normals:
+        out["normals"] = _normals_padded(flat, stride, q, u, v, K)
+    if rgb is not None:
+        colors = np.take(np.asarray(rgb).reshape(-1, 3), pix, axis=0).astype(np.float32)
+        colors /= np.float32(255.0)
+        out["colors"] = colors
+    out["point_instance"] = np.take(instance_mask.reshape(-1), pix).astype(np.int32)
+    pp = np.empty((len(q), 2), np.int32)
+    pp[:, 0] = v
+    pp[:, 1] = u
+    out["point_pixel"] = pp
+    return out
 
 
 def frame_cloud(
@@ -97,24 +170,8 @@ def frame_cloud(
     """The sampled cloud of one frame: ``points``/``normals`` (N, 3) float32 camera frame,
     ``colors`` (N, 3) float32 in [0, 1] (when ``rgb`` is given), ``point_instance`` (N,) int32
     (0 = ground/background, 1..K objects), ``point_pixel`` (N, 2) int32 (row, column)."""
-    flat = depth.ravel()
-    ok = flat > 0
-    if max_depth is not None:
-        ok &= flat <= max_depth
-    valid = np.flatnonzero(ok)
-    pix = valid[resample_indices(len(valid), int(num_points), rng)]
-    h, w = depth.shape
-    v, u = np.divmod(pix, w)
-    points = backproject(u.astype(np.float64), v.astype(np.float64), flat[pix].astype(np.float64),
-                         K)
-    out = {"points": points}
-    if normals:
-        out["normals"] = pixel_normals(depth, K, u, v)
-    if rgb is not None:
-        out["colors"] = rgb.reshape(-1, 3)[pix].astype(np.float32) / np.float32(255.0)
-    out["point_instance"] = instance_mask.ravel()[pix].astype(np.int32)
-    out["point_pixel"] = np.stack([v, u], axis=1).astype(np.int32)
-    return out
+    return padded_cloud(pad_depth(np.asarray(depth)), K, instance_mask, num_points, rng,
+                        rgb=rgb, max_depth=max_depth, normals=normals)
 
 
 class PointCloudDataset(SceneFrameDataset):
@@ -146,25 +203,38 @@ class PointCloudDataset(SceneFrameDataset):
         self.normals = bool(normals)
         self.min_visible_pixels = int(min_visible_pixels)
 
-    def _cloud(self, index: int) -> tuple[dict[str, Any], CachedFile, np.ndarray, np.ndarray]:
-        """(sample with the cloud, open file, visible instance ids, T_camera_world)."""
+    def _frame(self, src: SceneArrays, key: str, frame: int, padded: bool = False) -> np.ndarray:
+        """Image ``key`` of ``frame`` in this thread's buffer for it (the depth inside the zero
+        border of :func:`pad_depth`, read in place)."""
+        ds = src.file.dataset(f"frames/{key}")
+        shape = tuple(ds.shape[1:])
+        if not padded:
+            return src.read_frame(f"frames/{key}", frame, self._buffer(key, shape, ds.dtype))
+        h, w = shape
+        buf = self._buffer(key, (h + 2, w + 1), ds.dtype)
+        _zero_border(buf)
+        return src.read_frame(f"frames/{key}", frame, buf, (1, 0))
+
+    def _cloud(self, index: int) -> tuple[dict[str, Any], SceneArrays, np.ndarray, np.ndarray]:
+        """(sample with the cloud, the scene's arrays, visible instance ids, T_camera_world)."""
         scene, frame = self.locate(index)
-        f = self._file(scene)
-        depth = f.read("frames/depth", frame)
-        K = f.read("frames/K", frame)
-        cam_pose = f.read("frames/cam_pose", frame)
+        src = self._scene(scene)
+        K = src.array("frames/K")[frame]
+        cam_pose = src.array("frames/cam_pose")[frame]
+        depth = self._frame(src, "depth", frame, padded=True)
+        mask = self._frame(src, "instance_mask", frame)
+        rgb = self._frame(src, "rgb", frame) if self.colors else None
         try:
-            sample: dict[str, Any] = frame_cloud(
-                depth, K, f.read("frames/instance_mask", frame), self.num_points,
-                self.rng(index, 0), rgb=f.read("frames/rgb", frame) if self.colors else None,
+            sample: dict[str, Any] = padded_cloud(
+                depth, K, mask, self.num_points, self.rng(index, 0), rgb=rgb,
                 max_depth=self.max_depth, normals=self.normals)
         except ValueError as exc:
             raise ValueError(f"scene {scene} frame {frame}: {exc}") from None
         sample["K"] = K.astype(np.float32)
         sample["cam_pose"] = cam_pose.astype(np.float32)
-        vis = f.read("frames/visible_pixels", frame)
+        vis = src.array("frames/visible_pixels")[frame]
         visible = np.flatnonzero(vis >= max(1, self.min_visible_pixels)).astype(np.int32) + 1
-        return sample, f, visible, np.linalg.inv(cam_pose)
+        return sample, src, visible, np.linalg.inv(cam_pose)
 
     def _repr_extra(self) -> list[str]:
         return [f"num_points={self.num_points}, max_depth={self.max_depth}"]

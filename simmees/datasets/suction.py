@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from simmees.datasets.base import CachedFile
+from simmees.datasets.base import SceneSource
 from simmees.datasets.grasp import (
     GRIPPERS,
     _stages,
@@ -27,7 +27,7 @@ CUP_RADIUS: dict[str, float] = {"suction_15mm": 0.015, "suction_25mm": 0.025}
 CUPS: tuple[str, ...] = tuple(CUP_RADIUS)
 
 
-def suction_labels(f: CachedFile, name: str, visible: np.ndarray,
+def suction_labels(f: SceneSource, name: str, visible: np.ndarray,
                    T_cam_world: np.ndarray) -> dict[str, np.ndarray]:
     """Suction candidates of cup ``name`` on the ``visible`` instances, camera frame.
 
@@ -41,10 +41,10 @@ def suction_labels(f: CachedFile, name: str, visible: np.ndarray,
     c = f"{base}/candidates"
     R, t = T_cam_world[:3, :3], T_cam_world[:3, 3]
     out = {
-        "suction_points": (f.read(f"{c}/points")[sel] @ R.T + t).astype(np.float32),
-        "suction_normals": (f.read(f"{c}/normals")[sel] @ R.T).astype(np.float32),
-        "suction_instance": f.read(f"{c}/instance_ids")[sel].astype(np.int32),
-        "suction_success": f.read(f"{base}/label")[sel].astype(np.int8),
+        "suction_points": (f.array(f"{c}/points")[sel] @ R.T + t).astype(np.float32),
+        "suction_normals": (f.array(f"{c}/normals")[sel] @ R.T).astype(np.float32),
+        "suction_instance": f.array(f"{c}/instance_ids")[sel].astype(np.int32),
+        "suction_success": f.array(f"{base}/label")[sel].astype(np.int8),
         "suction_candidate_id": sel.astype(np.int32),
     }
     out.update(_stages(f, base, sel, "suction"))
