@@ -1,19 +1,23 @@
 """Dynamics-trial speed and fast-path label agreement on real piles.
 
     /tmp/probe/bin/python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
-        [--variant NAME=JSON ...]
+        [--variant NAME=JSON ...] [--suction-approach-check]
 
 Piles of 20 and 10 objects (alternating) drawn from the built-in library (all three levels mixed)
 by ``generate_scene``. Candidates come from :mod:`simmees.generation.candidates` on a cloud of
 true-mesh surface samples that can see the sky along their normal (a stand-in for the rendered
 cloud): parallel-jaw (``fetch``) candidates that pass the analytic collision + closing-region
-check, and normal-aligned suction (``suction_15mm``) candidates. Every candidate runs twice, full
-fidelity (``DynamicsConfig(fast=False)``) and the fast path; the script prints trials/s per core
+check, and normal-aligned suction (``suction_15mm``) candidates (with
+``--suction-approach-check`` only those whose cup and shaft pass ``check_suction_approach``, as
+the pipeline runs them; off by default, so figures stay comparable with earlier runs). Every
+candidate runs twice, full fidelity (``DynamicsConfig(fast=False)``) and the fast path; the
+script prints trials/s per core
 (process CPU time, world builds and warm-ups included) and the label agreement. Scenes run in
 ``--workers`` processes; the first run also builds V-HACD decompositions (cached afterwards).
 ``--variant 'NAME={"solver_iterations": 20}'`` (repeatable) also runs the fast path with those
 ``DynamicsConfig`` overrides on the same candidates and prints its speed and its agreement with
-full fidelity; ``"_reverse": true`` in a variant runs its candidates in reverse order.
+full fidelity; ``"_reverse": true`` in a variant runs its candidates in reverse order (the
+script also counts the candidates whose lift is bit-identical to the default fast path's).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from simmees.assets.end_effectors import get_end_effector
 from simmees.assets.library import ObjectLibrary
 from simmees.config import CandidateConfig, DynamicsConfig, SceneConfig
 from simmees.generation.candidates import sample_candidates
-from simmees.generation.collision import check_gripper_collision
+from simmees.generation.collision import check_gripper_collision, check_suction_approach
 from simmees.generation.dynamics import simulate_grasps
 from simmees.generation.geometry import SceneGeometry
 from simmees.generation.scene import Scene, generate_scene
@@ -64,6 +68,7 @@ def run_scene(job: tuple) -> dict:
     ``variant``: name -> DynamicsConfig overrides); timings and verdicts."""
     scene_id, k, per_scene, *rest = job
     variants = rest[0] if rest else {}
+    approach_check = bool(rest[1]) if len(rest) > 1 else False
     lib = ObjectLibrary.builtin()
     rng = np.random.default_rng(scene_id)
     t0 = time.perf_counter()
@@ -83,6 +88,9 @@ def run_scene(job: tuple) -> dict:
             ok = check_gripper_collision(geo, ee, cand.poses, cand.widths, cand.depths,
                                          target_ids=cand.instance_ids)
             cand = cand.subset(ok)
+        elif approach_check:
+            geo = SceneGeometry(scene.instance_meshes(lib))
+            cand = cand.subset(check_suction_approach(geo, ee, cand.points, cand.normals))
         pick = rng.choice(len(cand), size=min(half, len(cand)), replace=False)
         cand = cand.subset(np.sort(pick))
         kw = dict(target_ids=cand.instance_ids)
@@ -107,12 +115,13 @@ def run_scene(job: tuple) -> dict:
             r.success, r.reason, r.steps = r.success[inv], r.reason[inv], r.steps[inv]
             var[vname] = {"cpu": time.process_time() - c0, "ok": r.success.tolist(),
                           "reason": r.reason.tolist(), "steps": float(r.steps.mean())
-                          if len(cand) else 0.0}
+                          if len(cand) else 0.0, "lift": r.lift[inv].tolist()}
         out["runs"].append({"variants": var, "steps_full": float(res[False].steps.mean())
                             if len(cand) else 0.0,
                             "steps_fast": float(res[True].steps.mean()) if len(cand) else 0.0,
             "ee": name, "n": len(cand), "cpu_full": res["cpu_False"], "cpu_fast": res["cpu_True"],
             "full": res[False].success.tolist(), "fast": res[True].success.tolist(),
+            "fast_lift": res[True].lift.tolist(),
             "full_reason": res[False].reason.tolist(), "fast_reason": res[True].reason.tolist(),
             "frozen": float(res[True].frozen.mean()) if len(cand) else 0.0,
         })
@@ -125,14 +134,17 @@ def main() -> None:
     ap.add_argument("--per-scene", type=int, default=40, help="candidates per scene (half each)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--first-scene", type=int, default=0)
+    ap.add_argument("--suction-approach-check", action="store_true",
+                    help="keep only suction candidates that pass check_suction_approach (as the "
+                         "pipeline does)")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
                     help='extra fast-path config to time and check against full fidelity, e.g. '
                          '\'iter20={"solver_iterations": 20}\' (repeatable)')
     args = ap.parse_args()
     variants = {v.split("=", 1)[0]: json.loads(v.split("=", 1)[1]) for v in args.variant}
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene, variants)
-            for s in range(args.scenes)]
+    jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene, variants,
+             args.suction_approach_check) for s in range(args.scenes)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         scenes = list(pool.map(run_scene, jobs))
@@ -187,8 +199,11 @@ def main() -> None:
                              r["ee"], i, r["full_reason"][i], v["reason"][i])
         vs = [sum(r["variants"][vname]["ok"][i] == r["fast"][i] for i in range(r["n"]))
               for sc in scenes for r in sc["runs"]]
+        same_lift = sum(int(np.sum(np.array(r["variants"][vname]["lift"])
+                                   == np.array(r["fast_lift"]))) for sc in scenes
+                        for r in sc["runs"])
         print(f"  agreement with full fidelity: {va}/{vt} = {100.0 * va / max(vt, 1):.1f} %; "
-              f"with the default fast path: {sum(vs)}/{vt}")
+              f"with the default fast path: {sum(vs)}/{vt} (bit-identical lift {same_lift}/{vt})")
     for sc in scenes:
         for r in sc["runs"]:
             log.info("scene %d %s mean steps: full %.0f fast %.0f %s", sc["scene"], r["ee"],

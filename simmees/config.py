@@ -224,10 +224,14 @@ class DynamicsConfig:
     warmup_duration: float = 0.25
     #: fast path: freeze objects that cannot take part and stop early (False: full fidelity)
     fast: bool = True
-    #: fast path: objects within this distance (m) of the gripper's swept boxes stay dynamic
-    freeze_margin: float = 0.02
-    #: fast path: contacts of the target's contacts up to this depth stay dynamic
-    contact_depth: int = 2
+    #: fast path: objects within this distance (m) of the gripper's (and the carried
+    #: target's) swept volume stay dynamic
+    freeze_margin: float = 0.01
+    #: fast path: the target's contacts (and theirs, up to this depth) stay dynamic
+    contact_depth: int = 1
+    #: fast path: objects resting on a dynamic one stay dynamic (transitively) when within this
+    #: distance (m) of the target's AABB; the target's own loads always (negative: no limit)
+    closure_radius: float = 0.10
     #: fast path: an object that moved more than this (m) during the warm-up is never frozen
     unsettled_distance: float = 0.002
     #: fast path: the approach skips the free space in front of the gripper, starting this far
@@ -235,6 +239,18 @@ class DynamicsConfig:
     approach_clearance: float = 0.01
     #: fast path: drop and freeze checks every this many steps during lift / shake / move
     check_interval: int = 4
+    #: fast path: a lifted parallel-jaw target touched by neither finger for this many steps
+    #: (counted at the checks) is ``dropped``
+    drop_steps: int = 12
+    #: fast path: parallel jaws closed to within this (m) of min_width hold nothing: the closing
+    #: stops there and the trial ends as ``empty`` (negative: off)
+    closed_gap: float = 0.001
+    #: fast path: the closing jaws count as stalled when their opening stops changing (the
+    #: fingers may still move together, sliding the object); False: when both fingers stop
+    stall_on_width: bool = True
+    #: fast path: end a parallel-jaw trial as ``empty`` before closing when the closing
+    #: fingers cannot come near the resting target
+    miss_check: bool = True
     #: fast path: also freeze, mid-trial, objects left clear of the lifted target (experimental:
     #: makes results depend on the order of candidates; see docs/dynamics.md)
     freeze_when_clear: bool = False

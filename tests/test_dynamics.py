@@ -249,3 +249,107 @@ def test_trial_cache_reuses_world_with_identical_results():
         np.testing.assert_array_equal(np.concatenate([a.success, b.success[::-1]]), ref.success)
     finally:
         cache.close()
+
+
+def test_path_samples_cover_the_path():
+    """Every pose of a path lies within the returned half-interval bound of its nearer sample
+    (for points within ``reach`` of the body origin)."""
+    from scipy.spatial.transform import Rotation
+
+    from simmees.generation.freezing import path_samples
+
+    rng = np.random.default_rng(0)
+    n = 200
+    poses = np.tile(np.eye(4), (n, 1, 1))
+    t = np.linspace(0, 1, n)
+    poses[:, :3, 3] = np.stack([0.1 * t, 0.05 * np.sin(8 * t), 0.2 * t**2], axis=1)
+    poses[:, :3, :3] = Rotation.from_rotvec(np.stack([0.3 * np.sin(6 * t), 0.2 * t, 0 * t],
+                                                     axis=1)).as_matrix()
+    widths = np.linspace(0.08, 0.02, n)
+    reach = 0.2
+    samples = path_samples(poses, widths, reach, spacing=0.02)
+    idx = [k for k, _ in samples]
+    assert idx[0] == 0 and idx[-1] == n - 1 and len(idx) < n
+    pts = rng.normal(size=(64, 3))
+    pts *= reach / np.linalg.norm(pts, axis=1, keepdims=True)
+
+    def moved(a, b):   # largest displacement of a point, finger travel included
+        pa = pts @ poses[a][:3, :3].T + poses[a][:3, 3]
+        pb_ = pts @ poses[b][:3, :3].T + poses[b][:3, 3]
+        return np.linalg.norm(pa - pb_, axis=1).max() + abs(widths[a] - widths[b]) / 2
+
+    for i in range(len(samples) - 1):
+        (a, ha), (b, hb) = samples[i], samples[i + 1]
+        for k in range(a, b + 1):
+            assert min(moved(k, a) - ha, moved(k, b) - hb) <= 1e-12
+
+
+def _trial_context(scene, ee="fetch", cfg=None):
+    from simmees.generation.gripper_body import GripperBody
+    from simmees.generation.physics import connect
+    from simmees.generation.trial_scripts import TrialContext
+    from simmees.generation.world import build_world
+
+    client, _ = connect()
+    world = build_world(client, scene, LIB)
+    gripper = GripperBody(client, ee)
+    return client, TrialContext(world, gripper, scene, LIB, cfg or DynamicsConfig())
+
+
+def test_swept_volume_rule_and_start_state_untouched():
+    """The fast path keeps dynamic what the planned motion passes near (target carried up) and
+    freezes what it does not; the distance queries (on unattached copies of the shapes) leave
+    the trial start state exactly as it was."""
+    import pybullet as pb
+
+    from simmees.generation.freezing import Sweep
+    from simmees.generation.physics import disconnect
+
+    far = _inst(2, 0, 0.3, 0.5, BOX[2] / 2)
+    far.pose[0, 3] = 0.4                                 # 40 cm away: frozen
+    beside = _inst(3, 0, 0.3, 0.5, BOX[2] / 2)
+    beside.pose[1, 3] = BOX[1] + 0.009                   # 9 mm gap: no contact, within margin
+    scene = _scene(_inst(1, 0, 0.3, 0.5, BOX[2] / 2), far, beside)
+    client, ctx = _trial_context(scene, cfg=DynamicsConfig(warmup_duration=0.0))
+    try:
+        b = ctx.world.bodies
+        assert ctx.planner.contact_chain(b[1]) == {b[1]} and not ctx.unsettled
+        T = _top_down(BOX[2] - 0.02)
+        top = T.copy()
+        top[2, 3] += 0.2
+        lift = np.stack([T + s * (top - T) for s in np.linspace(0, 1, 50)])
+        sweeps = [Sweep(lift, np.full(50, 0.06), carried=True)]
+        hits = ctx.planner.swept(b[1], T, sweeps)
+        assert b[3] in hits and b[2] not in hits
+
+        def state():
+            bodies = (*b.values(), ctx.gripper.body)
+            poses = [pb.getBasePositionAndOrientation(x, physicsClientId=client) for x in bodies]
+            vels = [pb.getBaseVelocity(x, physicsClientId=client) for x in bodies]
+            joints = pb.getJointStates(ctx.gripper.body, [0, 1], physicsClientId=client)
+            return poses, vels, [j[:2] for j in joints]
+
+        ctx.begin(b[1])
+        plain = state()
+        ctx.end()
+        ctx.begin(b[1], sweeps, T)
+        assert state() == plain
+        assert b[2] in ctx.frozen and b[3] not in ctx.frozen
+        ctx.end()
+    finally:
+        ctx.close()
+        disconnect(client)
+
+
+def test_jaws_that_miss_end_empty_before_closing():
+    """Fast path: jaws placed beside the target (nothing between the fingers) end the trial as
+    ``empty`` without closing; the full-fidelity trial does not succeed either."""
+    T = _top_down(TOP - 0.02)
+    T[1, 3] += 0.10                                      # 10 cm to the side of the box
+    fast = simulate_grasps(LIGHT, LIB, "fetch", T[None], target_ids=[1])
+    full = simulate_grasps(LIGHT, LIB, "fetch", T[None], target_ids=[1],
+                           config=DynamicsConfig(fast=False))
+    assert fast.reason[0] == "empty" and not full.success[0]
+    assert fast.steps[0] < full.steps[0] / 4
+    on = simulate_grasps(LIGHT, LIB, "fetch", _top_down(TOP - 0.02)[None], target_ids=[1])
+    assert on.success[0], on.reason

@@ -137,6 +137,13 @@ class GripperBody:
                 pb.changeDynamics(self.body, j, jointLowerLimit=s.min_width / 2,
                                   jointUpperLimit=s.max_width / 2, jointDamping=0.0,
                                   physicsClientId=c)
+        # unattached copies of the link shapes, for distance queries at poses the body is not at
+        # (nothing moves): (shape, joint axis in the body frame or None for the base)
+        self._probes: list[tuple[int, np.ndarray | None]] = [
+            (shape("body" if self.is_suction else "palm"), None)]
+        if self.fingers:
+            self._probes += [(shape("left_finger"), np.array([0.0, 1.0, 0.0])),
+                             (shape("right_finger"), np.array([0.0, -1.0, 0.0]))]
         for link in (-1, *self.fingers):
             pb.changeDynamics(self.body, link, lateralFriction=friction, restitution=0.0,
                               linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
@@ -162,6 +169,19 @@ class GripperBody:
                 pb.resetJointState(self.body, j, q, 0.0, physicsClientId=c)
             self.hold()
         self.drive(pos, quat)
+
+    def teleport(self, pos, quat, width: float | None = None) -> None:
+        """Set the body pose (pos (3,), quat xyzw (4,)) and jaw opening (default max) only: no
+        velocity, motor or wrist-target change (the fast path's approach skip moves it so and
+        calls :meth:`place` at the end)."""
+        c = self.client
+        pb.resetBasePositionAndOrientation(self.body, [float(v) for v in pos],
+                                           [float(v) for v in quat], physicsClientId=c)
+        if self.fingers:
+            w = self.spec.max_width if width is None else float(width)
+            q = float(np.clip(w, self.spec.min_width, self.spec.max_width)) / 2
+            for j in self.fingers:
+                pb.resetJointState(self.body, j, q, 0.0, physicsClientId=c)
 
     def drive(self, pos, quat) -> None:
         """Move the wrist target to (pos (3,), quat xyzw (4,)) in the world."""
@@ -207,6 +227,51 @@ class GripperBody:
             return 0.0
         states = pb.getJointStates(self.body, list(self.fingers), physicsClientId=self.client)
         return float(max(abs(states[0][1]), abs(states[1][1])))
+
+    def closing_sweep_near(self, body: int, distance: float, step: float = 0.005) -> bool:
+        """Whether a finger, closing from its present opening to its joint limit with the
+        palm where it is now, comes within ``distance`` (m) of ``body``: each finger's shape is
+        queried (unattached copy, nothing moves) every ``step`` (m) of its travel, within
+        ``distance`` + step / 2. False for a suction cup."""
+        if not self.fingers:
+            return False
+        c = self.client
+        R = pose_to_matrix(*pb.getBasePositionAndOrientation(self.body, physicsClientId=c))[:3, :3]
+        lo = self.spec.min_width / 2
+        d = float(distance) + step / 2
+        for j, (probe, axis) in zip(self.fingers, self._probes[1:], strict=True):
+            q = pb.getJointState(self.body, j, physicsClientId=c)[0]
+            pos, quat = pb.getLinkState(self.body, j, computeForwardKinematics=True,
+                                        physicsClientId=c)[4:6]
+            n = max(1, int(np.ceil(max(q - lo, 0.0) / step)))
+            for dq in np.linspace(0.0, max(q - lo, 0.0), n + 1):
+                p = np.asarray(pos) - (R @ axis) * dq
+                if pb.getClosestPoints(body, -1, d, collisionShapeB=probe,
+                                       collisionShapePositionB=p.tolist(),
+                                       collisionShapeOrientationB=quat, physicsClientId=c):
+                    return True
+        return False
+
+    def probe_frames(self, width: float | None = None) -> list[tuple[int, np.ndarray]]:
+        """[(collision shape, T_body_link (4, 4))] of unattached copies of the base and finger
+        shapes with the jaws at ``width`` (default max): a link's shape is at ``T_world_body @
+        T_body_link`` (for :func:`pybullet.getClosestPoints` queries without moving the body)."""
+        w = self.spec.max_width if width is None else float(width)
+        q = float(np.clip(w, self.spec.min_width, self.spec.max_width)) / 2
+        out = []
+        for probe, axis in self._probes:
+            T = np.eye(4)
+            if axis is not None:
+                T[:3, 3] = axis * q
+            out.append((probe, T))
+        return out
+
+    def width_speed(self) -> float:
+        """|d width / dt| (m/s): how fast the jaw opening changes (0 for a suction cup)."""
+        if not self.fingers:
+            return 0.0
+        states = pb.getJointStates(self.body, list(self.fingers), physicsClientId=self.client)
+        return float(abs(states[0][1] + states[1][1]))
 
     def contacts_with(self, body: int) -> tuple[int, int]:
         """Contact-point counts with ``body``: (left finger, right finger) for parallel jaws,

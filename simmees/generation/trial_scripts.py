@@ -10,15 +10,16 @@ Settings (SI units) come from :class:`~simmees.config.DynamicsConfig`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pybullet as pb
 
 from simmees.assets.library import ObjectLibrary
 from simmees.config import DynamicsConfig
-from simmees.generation.freezing import FreezePlanner
-from simmees.generation.gripper_body import GripperBody
-from simmees.generation.physics import matrix_to_pose, pose_to_matrix
+from simmees.generation.freezing import FreezePlanner, Sweep
+from simmees.generation.gripper_body import FINGER_SPEED, GripperBody
+from simmees.generation.physics import GRAVITY, matrix_to_pose, pose_to_matrix
 from simmees.generation.scene import Scene
 from simmees.generation.world import World
 
@@ -26,6 +27,9 @@ __all__ = ["TrialContext", "run_parallel_jaw", "run_suction", "REST_SPEED"]
 
 #: an object faster than this (m/s) at the end of the warm-up is not at rest (never frozen)
 REST_SPEED = 0.01
+#: fast path: the approach skip repeats at most this often, and stops below a move of SKIP_MIN (m)
+SKIP_ITERATIONS = 8
+SKIP_MIN = 0.001
 #: activation flags every body gets before a trial: awake, never sleeping
 AWAKE = pb.ACTIVATION_STATE_WAKE_UP | pb.ACTIVATION_STATE_DISABLE_SLEEPING
 #: fast path: an object clear of the lifted target is frozen mid-trial only below this speed
@@ -54,14 +58,44 @@ def _skip_free_approach(ctx: TrialContext, pre: np.ndarray, x: np.ndarray, lengt
                         width: float | None) -> float:
     """Fast path: move the parked-at-``pre`` gripper along ``x`` through the free space in
     front of it, stopping ``cfg.approach_clearance`` short of the nearest body (a translation
-    by s changes no distance by more than s, so nothing is touched on the skipped part). Updates
-    ``pre`` in place; returns the distance (m) skipped, at most ``length``."""
-    free = min(length, ctx.clearance(length) - ctx.cfg.approach_clearance)
-    if free <= 0.0:
+    by s changes no distance by more than s, so nothing is touched on the skipped part).
+    Repeated from each new pose (conservative advancement: a body beside the path limits one
+    move, not the next) up to :data:`SKIP_ITERATIONS` times or until a move is shorter than
+    :data:`SKIP_MIN`. Updates ``pre`` in place; returns the distance (m) skipped, at most
+    ``length``."""
+    gap, done = ctx.cfg.approach_clearance, 0.0
+    quat = matrix_to_pose(pre)[1]
+    for _ in range(SKIP_ITERATIONS):
+        free = min(length - done, ctx.clearance(length - done + gap) - gap)
+        if free < SKIP_MIN:
+            break
+        done += free
+        ctx.gripper.teleport(pre[:3, 3] + x * done, quat, width)
+    if done <= 0.0:
         return 0.0
-    pre[:3, 3] += x * free
+    pre[:3, 3] += x * done
     ctx.gripper.place(pre, width)
-    return free
+    return done
+
+
+def _jaws_miss(ctx: TrialContext, T: np.ndarray, target: int) -> bool:
+    """Fast path, parallel jaws at the end of the approach: True when closing cannot touch the
+    target, so the trial is ``empty``. The target is at rest (slower than :data:`REST_SPEED`)
+    and stays farther than ``cfg.freeze_margin`` + the wrist's remaining way to the grasp pose
+    ``T`` (translation + rotation × gripper reach) from both fingers all along their travel to
+    the closed limit (:meth:`GripperBody.closing_sweep_near`)."""
+    g, c = ctx.gripper, ctx.c
+    v, w = pb.getBaseVelocity(target, physicsClientId=c)
+    lo, hi = pb.getAABB(target, physicsClientId=c)
+    r = 0.5 * float(np.linalg.norm(np.subtract(hi, lo)))
+    if float(np.linalg.norm(v)) + float(np.linalg.norm(w)) * r >= REST_SPEED:
+        return False
+    P = g.pose()
+    # rotation angle between the gripper now and T: no point within reach moves farther than
+    # angle x reach
+    turn = math.acos(max(-1.0, min(1.0, (float(np.trace(P[:3, :3].T @ T[:3, :3])) - 1) / 2)))
+    lag = float(np.linalg.norm(T[:3, 3] - P[:3, 3])) + turn * ctx.planner.reach
+    return not g.closing_sweep_near(target, ctx.cfg.freeze_margin + lag)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -80,9 +114,10 @@ class TrialContext:
 
     ``hold_target`` (the single-object ablation, a world with one object): when the target moves
     in the warm-up (it rested on neighbours that are not in this world), it is put back at its
-    pile pose and held static there until the script grasps it (:meth:`release`), instead of
-    falling away before the gripper arrives. A target that rests on the ground alone is left as
-    the warm-up settled it.
+    pile pose and held there instead of falling away before the gripper arrives: static during
+    the approach, weightless while the fingers close (:meth:`float_target`), under gravity again
+    once they have closed or the cup attaches (:meth:`release`). A target that rests on the
+    ground alone is left as the warm-up settled it.
     """
 
     def __init__(self, world: World, gripper: GripperBody, scene: Scene, library: ObjectLibrary,
@@ -93,6 +128,8 @@ class TrialContext:
         self.dynamics: dict[int, tuple[float, tuple[float, ...]]] = {}
         self.mesh_from_body: dict[int, np.ndarray] = {}
         self.meshes = {}
+        #: body id -> its scene instance
+        self.world_instances = {b: scene.instance(i) for i, b in world.bodies.items()}
         for instance_id, b in world.bodies.items():
             info = pb.getDynamicsInfo(b, -1, physicsClientId=self.c)
             self.dynamics[b] = (info[0], info[2])
@@ -109,13 +146,17 @@ class TrialContext:
                  for b in world.bodies.values()}
         self.unsettled = self._warm_up(cfg.warmup_duration)
         self.held: set[int] = set()
+        self.floating: int | None = None
         if hold_target:
             for b in self.unsettled:
                 pb.resetBasePositionAndOrientation(b, *start[b], physicsClientId=self.c)
                 pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.c)
             self.held, self.unsettled = set(self.unsettled), set()
         self.planner = FreezePlanner(world, gripper, cfg.freeze_margin, cfg.contact_depth,
-                                     self.unsettled) if cfg.fast else None
+                                     self.unsettled, cfg.closure_radius
+                                     if cfg.closure_radius >= 0 else None,
+                                     self._probe) if cfg.fast else None
+        self._probes: dict[int, tuple[int, np.ndarray]] = {}
         self.state = pb.saveState(physicsClientId=self.c)
         #: object body ids in the canonical (sorted) order
         self.order = sorted(world.bodies.values())
@@ -146,9 +187,12 @@ class TrialContext:
                 out.add(b)
         return out
 
-    def begin(self, target: int, boxes: list[np.ndarray] | None) -> float:
-        """Reset to the trial start state and freeze what may be frozen (fast path, when ``boxes``
-        are given); returns the target body's z (m)."""
+    def begin(self, target: int, sweeps: list[Sweep] | None = None,
+              grasp: np.ndarray | None = None) -> float:
+        """Reset to the trial start state and freeze what may be frozen (fast path, when the
+        trial's planned motion ``sweeps`` and its ``grasp`` pose are given: every object that
+        motion passes near stays dynamic, :meth:`FreezePlanner.swept`); returns the target
+        body's z (m)."""
         # restoreState does not bring back the contact cache: a trial would warm-start from the
         # manifolds the previous one left. Scatter every body far apart for one step (which
         # empties every manifold), then restore: each trial starts from the same cold cache.
@@ -159,18 +203,43 @@ class TrialContext:
         pb.restoreState(self.state, physicsClientId=self.c)
         self._canonical_order()
         self.n_steps = 0
-        if self.planner is not None and boxes is not None:
-            self.freeze(self.planner.frozen_set(target, boxes))
+        if self.planner is not None and sweeps is not None:
+            # distance queries on unattached shape copies: nothing moves
+            hits = self.planner.swept(target, grasp, sweeps,
+                                      skip=self.planner.dynamic_set(target))
+            self.freeze(self.planner.frozen_set(target, hits))
+        self.floating = None
         if target in self.held:
             self.freeze([target])
         return self.body_pose(target)[2, 3]
 
-    def release(self, target: int) -> None:
-        """Make a target held by ``hold_target`` dynamic again (no-op otherwise): the grasp has
-        closed or the cup attached."""
+    def _probe(self, body: int) -> tuple[int, np.ndarray]:
+        """(unattached copy of ``body``'s collision shape, T_body_shape), made once per body."""
+        if body not in self._probes:
+            from simmees.assets.decomposition import decomposition_path
+
+            inst = self.world_instances[body]
+            asset = self.world.library[inst.object_id]
+            shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(decomposition_path(asset)),
+                                            meshScale=[inst.scale] * 3, physicsClientId=self.c)
+            self._probes[body] = (shape, self.mesh_from_body[body])
+        return self._probes[body]
+
+    def float_target(self, target: int) -> None:
+        """Make a target held by ``hold_target`` dynamic but weightless (gravity cancelled at
+        every step; no-op otherwise): the closing fingers can push and turn it into their grip,
+        as the neighbours it leaned on would let them."""
         if target in self.held and target in self.frozen:
             self._set_static(target, False)
             self.frozen.remove(target)
+            self.floating = target
+
+    def release(self, target: int) -> None:
+        """Give a target held by ``hold_target`` its weight back (dynamic, if still static; no-op
+        otherwise): the grasp has closed or the cup is about to attach."""
+        self.float_target(target)
+        if self.floating == target:
+            self.floating = None
 
     def _set_static(self, b: int, static: bool) -> None:
         """``changeDynamics`` mass 0 (static) or the body's own mass and inertia (dynamic).
@@ -231,6 +300,7 @@ class TrialContext:
             self._reinsert(b)
         self._undo = []
         self.constraints, self.filtered, self.frozen = [], [], []
+        self.floating = None
 
     def clearance(self, limit: float) -> float:
         """Smallest distance (m, at most ``limit``) between the gripper and any object or the
@@ -273,6 +343,11 @@ class TrialContext:
     def step(self, n: int = 1) -> None:
         """Advance the simulation ``n`` steps (counted in :attr:`n_steps`)."""
         for _ in range(n):
+            if self.floating is not None:      # external forces last one step
+                b = self.floating
+                pos = pb.getBasePositionAndOrientation(b, physicsClientId=self.c)[0]
+                pb.applyExternalForce(b, -1, [0.0, 0.0, self.dynamics[b][0] * GRAVITY], pos,
+                                      pb.WORLD_FRAME, physicsClientId=self.c)
             pb.stepSimulation(physicsClientId=self.c)
         self.n_steps += n
 
@@ -308,23 +383,60 @@ class TrialContext:
 
 
 
-#: fast path: a parallel-jaw target touched by neither finger for this many steps is dropped
-DROP_STEPS = 24
-
-
 def _shake_offsets(n: int, dt: float, cfg: DynamicsConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     """(world translation (3,), grasp-frame rotation (3, 3)) per shake step, enveloped by
     sin^2 so the motion starts and ends at rest."""
     from scipy.spatial.transform import Rotation
 
-    out = []
+    dps, rvs = [], []
     for k in range(1, n + 1):
         env = math.sin(math.pi * k / n) ** 2
         w = 2 * math.pi * cfg.shake_frequency * k * dt
-        dp = cfg.shake_translation * env * np.array([math.sin(w), math.cos(w) - 1, math.sin(2 * w)])
-        rv = cfg.shake_rotation * env * np.array([0.0, math.sin(w), math.sin(2 * w)])
-        out.append((dp, Rotation.from_rotvec(rv).as_matrix()))
+        dps.append(cfg.shake_translation * env
+                   * np.array([math.sin(w), math.cos(w) - 1, math.sin(2 * w)]))
+        rvs.append(cfg.shake_rotation * env * np.array([0.0, math.sin(w), math.sin(2 * w)]))
+    mats = Rotation.from_rotvec(np.array(rvs).reshape(-1, 3)).as_matrix()
+    return list(zip(dps, mats, strict=True))
+
+
+def _poses(positions: np.ndarray, R: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
+    """(n, 4, 4) poses from positions (n, 3) and one rotation (3, 3) or n of them."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    out = np.tile(np.eye(4), (len(positions), 1, 1))
+    out[:, :3, :3] = R
+    out[:, :3, 3] = positions
     return out
+
+
+def _jaw_sweeps(g: GripperBody, pre: np.ndarray, T: np.ndarray,
+                path: list[tuple[np.ndarray, np.ndarray]], open_w: float) -> list[Sweep]:
+    """A parallel-jaw trial's planned motion: the approach (jaws at ``open_w``), the fingers
+    closing on nothing at the grasp, and the lift / shake / hold ``path`` with the target carried
+    and the jaws anywhere between ``open_w`` and ``min_width`` (three openings, each query
+    widened by the finger travel to the nearest of them)."""
+    lo = g.spec.min_width
+    n = 40
+    approach = _poses(pre[:3, 3] + np.linspace(0, 1, n + 1)[:, None] * (T[:3, 3] - pre[:3, 3]),
+                      T[:3, :3])
+    closing = np.linspace(open_w, lo, n + 1)
+    after = _poses(np.stack([p for p, _ in path]), np.stack([R for _, R in path]))
+    sweeps = [Sweep(approach, np.full(n + 1, open_w)),
+              Sweep(np.repeat(T[None], n + 1, axis=0), closing)]
+    widths = np.linspace(open_w, lo, 3)
+    slack = (open_w - lo) / 8
+    sweeps += [Sweep(after, np.full(len(after), w), carried=True, slack=slack) for w in widths]
+    return sweeps
+
+
+def _cup_path(start: np.ndarray, cfg: DynamicsConfig, dt: float, move: np.ndarray
+              ) -> list[np.ndarray]:
+    """Suction wrist positions after attaching at ``start``: hold 50 ms, lift, move, hold."""
+    lifted = start + np.array([0.0, 0.0, cfg.lift_height])
+    path = [start] * _steps(0.05, dt)
+    path += [start + s * (lifted - start) for s in _min_jerk(_steps(cfg.lift_duration, dt))]
+    path += [lifted + s * move for s in _min_jerk(_steps(cfg.move_duration, dt))]
+    path += [lifted + move] * _steps(cfg.hold_duration, dt)
+    return path
 
 
 def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: float) -> dict:
@@ -337,12 +449,22 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
     pre[:3, 3] -= x * cfg.pregrasp_distance
     top = T.copy()
     top[2, 3] += cfg.lift_height
-    boxes = None
+    # after closing: lift, shake, hold (wrist targets; fixed before the trial)
+    path: list[tuple[np.ndarray, np.ndarray]] = []
+    for s in _min_jerk(_steps(cfg.lift_duration, dt)):
+        path.append((T[:3, 3] + s * (top[:3, 3] - T[:3, 3]), T[:3, :3]))
+    if cfg.shake:
+        for dp, R in _shake_offsets(_steps(cfg.shake_duration, dt), dt, cfg):
+            path.append((top[:3, 3] + dp, T[:3, :3] @ R))
+    path.extend([(top[:3, 3], T[:3, :3])] * _steps(cfg.hold_duration, dt))
+    boxes = sweeps = None
     if fast:
-        wiggle = cfg.shake_translation * 2 + cfg.shake_rotation * ctx.planner.reach if cfg.shake \
-            else 0.0
-        boxes = ctx.planner.sweep_boxes(body, pre, T, top, wiggle, np.zeros(3))
-    z0 = ctx.begin(body, boxes)
+        sweeps = _jaw_sweeps(g, pre, T, path, open_w)
+        if cfg.freeze_when_clear:
+            wiggle = cfg.shake_translation * 2 + cfg.shake_rotation * ctx.planner.reach \
+                if cfg.shake else 0.0
+            boxes = ctx.planner.sweep_boxes(body, pre, T, top, wiggle, np.zeros(3))
+    z0 = ctx.begin(body, sweeps, T)
     g.place(pre, open_w)
     quat = matrix_to_pose(T)[1]
     length = cfg.pregrasp_distance
@@ -351,36 +473,41 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
     for s in _min_jerk(_steps(length / cfg.approach_speed, dt)):
         g.drive(pre[:3, 3] + s * (T[:3, 3] - pre[:3, 3]), quat)
         ctx.step()
+    rel0 = None
+
+    def finish(reason: str) -> dict:
+        lc, rc = g.contacts_with(body)
+        rel = np.linalg.inv(g.pose()) @ ctx.body_pose(body)
+        slip = float(np.linalg.norm(rel[:3, 3] - rel0[:3, 3])) if rel0 is not None \
+            else float("nan")
+        return ctx.outcome(body, z0, reason, slip=slip, contacts=(lc, rc), width=g.width())
+
+    if fast and cfg.miss_check and _jaws_miss(ctx, T, body):
+        return finish("empty")
+    ctx.float_target(body)
     g.close()
     still = 0
     travel = (open_w - g.spec.min_width) / 2
-    for k in range(_steps(travel / 0.1 + 0.2, dt)):
+    shut = g.spec.min_width + cfg.closed_gap     # fast path: jaws this closed hold nothing
+    closed = False
+    for k in range(_steps(travel / FINGER_SPEED + 0.2, dt)):
         ctx.step()
-        still = still + 1 if k >= 6 and g.finger_speed() < 0.005 else 0
+        # at the joint limit the fingers jitter (motor vs limit) instead of stalling
+        closed = fast and g.width() <= shut
+        speed = g.width_speed() if fast and cfg.stall_on_width else g.finger_speed()
+        still = still + 1 if k >= 6 and (closed or speed < 0.005) else 0
         if still >= 6:
             break
+    if closed:
+        return finish("empty")
     ctx.release(body)
     ctx.step(_steps(0.05, dt))
     left, right = g.contacts_with(body)
     held = left > 0 and right > 0
     T_g0 = g.pose()
     rel0 = np.linalg.inv(T_g0) @ ctx.body_pose(body)
-
-    def finish(reason: str) -> dict:
-        lc, rc = g.contacts_with(body)
-        rel = np.linalg.inv(g.pose()) @ ctx.body_pose(body)
-        slip = float(np.linalg.norm(rel[:3, 3] - rel0[:3, 3]))
-        return ctx.outcome(body, z0, reason, slip=slip, contacts=(lc, rc), width=g.width())
-
     if fast and not held:
         return finish("empty")
-    path: list[tuple[np.ndarray, np.ndarray]] = []
-    for s in _min_jerk(_steps(cfg.lift_duration, dt)):
-        path.append((T[:3, 3] + s * (top[:3, 3] - T[:3, 3]), T[:3, :3]))
-    if cfg.shake:
-        for dp, R in _shake_offsets(_steps(cfg.shake_duration, dt), dt, cfg):
-            path.append((top[:3, 3] + dp, T[:3, :3] @ R))
-    path.extend([(top[:3, 3], T[:3, :3])] * _steps(cfg.hold_duration, dt))
     quats = _quats(np.stack([R for _, R in path]))
     every = max(1, cfg.check_interval)
     empty_steps = 0
@@ -389,7 +516,7 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
         ctx.step()
         if fast and k % every == every - 1:
             empty_steps = empty_steps + every if sum(g.contacts_with(body)) == 0 else 0
-            if empty_steps >= DROP_STEPS:
+            if empty_steps >= cfg.drop_steps:
                 return finish("dropped")
             if cfg.freeze_when_clear:
                 ctx.freeze_clear(body, boxes[2])
@@ -412,8 +539,16 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     move = np.array([cfg.move_distance, 0.0, 0.0])
     top = T.copy()
     top[2, 3] += cfg.lift_height
-    boxes = ctx.planner.sweep_boxes(body, pre, T, top, 0.01, move) if fast else None
-    z0 = ctx.begin(body, boxes)
+    boxes = sweeps = None
+    if fast:
+        n = _steps((cfg.pregrasp_distance + cfg.approach_overshoot) / cfg.approach_speed, dt)
+        approach = _poses(pre[:3, 3] + np.linspace(0, 1, n + 1)[:, None] * (end - pre[:3, 3]),
+                          T[:3, :3])
+        after = _poses(np.array(_cup_path(T[:3, 3], cfg, dt, move)), T[:3, :3])
+        sweeps = [Sweep(approach, np.zeros(0)), Sweep(after, np.zeros(0), carried=True)]
+        if cfg.freeze_when_clear:
+            boxes = ctx.planner.sweep_boxes(body, pre, T, top, 0.01, move)
+    z0 = ctx.begin(body, sweeps, T)
     g.place(pre)
     quat = matrix_to_pose(T)[1]
     length = cfg.pregrasp_distance + cfg.approach_overshoot
@@ -449,12 +584,7 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     ctx.filtered.append(body)
     # bellows compliance: the peel moment force_limit x cup_radius bends the cup by bend_limit
     k_bend = spec.force_limit * spec.cup_radius / spec.bend_limit
-    start = T_cup[:3, 3].copy()
-    lifted = start + np.array([0.0, 0.0, cfg.lift_height])
-    path = [start] * _steps(0.05, dt)
-    path += [start + s * (lifted - start) for s in _min_jerk(_steps(cfg.lift_duration, dt))]
-    path += [lifted + s * move for s in _min_jerk(_steps(cfg.move_duration, dt))]
-    path += [lifted + move] * _steps(cfg.hold_duration, dt)
+    path = _cup_path(T_cup[:3, 3].copy(), cfg, dt, move)
     max_f, max_b, reason = 0.0, bend0, "success"
     every = max(1, cfg.check_interval)
     for k, p in enumerate(path):
