@@ -1,6 +1,6 @@
 """Dynamics-trial speed and fast-path label agreement on real piles.
 
-    /tmp/probe/bin/python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
+    python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
         [--variant NAME=JSON ...] [--suction-approach-check]
 
 Piles of 20 and 10 objects (alternating) drawn from the built-in library (all three levels mixed)

@@ -1,6 +1,6 @@
 """Evaluation speed: seconds per frame for a top-50 submission, one core.
 
-    /tmp/probe/bin/python benchmarks/bench_eval.py [--objects 10] [--frames 2] [--data DIR]
+    python benchmarks/bench_eval.py [--objects 10] [--frames 2] [--data DIR]
 
 Generates (or reuses ``--data``) a small dataset with the demo preset (``--objects`` per pile,
 1 scene, 320 × 240 frames, dense candidates), then writes a submission holding, per frame and end

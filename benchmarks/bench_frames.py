@@ -1,6 +1,6 @@
 """Frames/s of 640x480 RGB-D + masks on a 20-object scene: EGL and TinyRenderer, 1 and 2 workers.
 
-    /tmp/probe/bin/python benchmarks/bench_frames.py [--frames 12] [--no-reference]
+    python benchmarks/bench_frames.py [--frames 12] [--no-reference]
 
 Uses ``ObjectLibrary.builtin()`` + ``generate_scene`` when available, else 20 hand-placed
 primitives. Workers are spawned processes, each with its own pybullet client. Rows:
