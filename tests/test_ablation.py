@@ -96,7 +96,7 @@ def test_default_config_is_the_papers_pair(tmp_path):
     path.write_text(TINY)
     cfg = ablation_config(load_config(path), scenes=3)
     assert cfg.end_effectors == ["fetch", "suction_15mm"] and cfg.ablations
-    assert cfg.num_scenes == 3 and ablation_config().scene.max_objects == 10
+    assert cfg.num_scenes == 3 and ablation_config().scene.max_objects == 20
 
 
 CHEAP = [c for c in CASES if c.key in ("rough", "side_by_side", "overlapped")]

@@ -68,13 +68,14 @@ VARIANTS = {"DexNetModel": "seal_dexnet", "Simplified-Gripper": "collision_primi
 
 def ablation_config(base: Config | None = None, scenes: int = 20) -> Config:
     """The study's config: the ``demo`` preset (or ``base``) with ablations on, the Fetch
-    gripper and the 1.5 cm cup only, 2–10 objects per scene, one small frame per scene (the
-    candidates come from the fused cloud, not the frames) and more candidates per object than
-    the demo. ``base`` given: only ablations, end effectors and the scene count are forced."""
+    gripper and the 1.5 cm cup only, 1–20 objects per scene (the paper's), one small frame per
+    scene (the candidates come from the fused cloud, not the frames) and more candidates per
+    object than the demo. ``base`` given: only ablations, end effectors and the scene count are
+    forced."""
     if base is None:
         cfg = get_preset("demo")
-        cfg.scene.min_objects = 2
-        cfg.scene.max_objects = 10
+        cfg.scene.min_objects = 1
+        cfg.scene.max_objects = 20
         cfg.frames.frames_per_scene = 1
         cfg.frames.camera.width = 320
         cfg.frames.camera.height = 240
