@@ -185,21 +185,20 @@ def _collate(batch: Sequence[dict[str, Any]], pad: bool, outs: _Outputs) -> dict
     return out
 
 
-def collate(batch: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Concatenate ragged groups and add ``<group>_batch`` indices (module docstring)."""
+def _collate_batch(batch: Sequence[dict[str, Any]], pad: bool) -> dict[str, Any]:
     if not batch:
         raise ValueError("cannot collate an empty batch")
     outs = _Outputs()
-    out = _collate(batch, False, outs)
+    out = _collate(batch, pad, outs)
     outs.finish()
     return out
+
+
+def collate(batch: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Concatenate ragged groups and add ``<group>_batch`` indices (module docstring)."""
+    return _collate_batch(batch, pad=False)
 
 
 def collate_pad(batch: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Pad ragged groups to the longest sample and add ``<group>_mask`` (module docstring)."""
-    if not batch:
-        raise ValueError("cannot collate an empty batch")
-    outs = _Outputs()
-    out = _collate(batch, True, outs)
-    outs.finish()
-    return out
+    return _collate_batch(batch, pad=True)
