@@ -353,3 +353,37 @@ def test_jaws_that_miss_end_empty_before_closing():
     assert fast.steps[0] < full.steps[0] / 4
     on = simulate_grasps(LIGHT, LIB, "fetch", _top_down(TOP - 0.02)[None], target_ids=[1])
     assert on.success[0], on.reason
+
+
+def test_held_target_is_static_then_weightless_then_falls():
+    """Single-object mode: a target that lost its supports stays at its pile pose while static,
+    keeps it while weightless (float_target: free to be pushed, no weight), and falls once
+    released."""
+    from simmees.generation.gripper_body import GripperBody
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.trial_scripts import TrialContext
+    from simmees.generation.world import build_world
+
+    client, _ = connect()
+    try:
+        world = build_world(client, STACK, LIB, bodies_for=[2])
+        ctx = TrialContext(world, GripperBody(client, "fetch"), STACK, LIB, DynamicsConfig(),
+                           hold_target=True)
+        body = world.bodies[2]
+        assert ctx.held == {body}
+        z0 = ctx.begin(body)
+        assert z0 == pytest.approx(1.5 * BOX[2], abs=1e-6)
+        ctx.step(60)
+        assert ctx.body_pose(body)[2, 3] == pytest.approx(z0, abs=1e-6)      # static
+        ctx.float_target(body)
+        assert body not in ctx.frozen and ctx.floating == body
+        ctx.step(60)                                     # 0.25 s: free fall would be 31 cm
+        assert ctx.body_pose(body)[2, 3] == pytest.approx(z0, abs=1e-3)      # weightless
+        ctx.release(body)
+        assert ctx.floating is None
+        ctx.step(60)
+        assert ctx.body_pose(body)[2, 3] < z0 - 0.05                         # falls
+        ctx.end()
+        ctx.close()
+    finally:
+        disconnect(client)
