@@ -152,11 +152,11 @@ class TrialContext:
                 pb.resetBasePositionAndOrientation(b, *start[b], physicsClientId=self.c)
                 pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.c)
             self.held, self.unsettled = set(self.unsettled), set()
+        self._probes: dict[int, tuple[int, np.ndarray]] = {}
         self.planner = FreezePlanner(world, gripper, cfg.freeze_margin, cfg.contact_depth,
                                      self.unsettled, cfg.closure_radius
                                      if cfg.closure_radius >= 0 else None,
                                      self._probe) if cfg.fast else None
-        self._probes: dict[int, tuple[int, np.ndarray]] = {}
         self.state = pb.saveState(physicsClientId=self.c)
         #: object body ids in the canonical (sorted) order
         self.order = sorted(world.bodies.values())
@@ -408,6 +408,11 @@ def _poses(positions: np.ndarray, R: np.ndarray | Sequence[np.ndarray]) -> np.nd
     return out
 
 
+def _line_poses(a: np.ndarray, b: np.ndarray, n: int, R: np.ndarray) -> np.ndarray:
+    """(n + 1, 4, 4) poses with rotation ``R`` evenly spaced from position ``a`` to ``b``."""
+    return _poses(a + np.linspace(0, 1, n + 1)[:, None] * (b - a), R)
+
+
 def _jaw_sweeps(g: GripperBody, pre: np.ndarray, T: np.ndarray,
                 path: list[tuple[np.ndarray, np.ndarray]], open_w: float) -> list[Sweep]:
     """A parallel-jaw trial's planned motion: the approach (jaws at ``open_w``), the fingers
@@ -416,8 +421,7 @@ def _jaw_sweeps(g: GripperBody, pre: np.ndarray, T: np.ndarray,
     widened by the finger travel to the nearest of them)."""
     lo = g.spec.min_width
     n = 40
-    approach = _poses(pre[:3, 3] + np.linspace(0, 1, n + 1)[:, None] * (T[:3, 3] - pre[:3, 3]),
-                      T[:3, :3])
+    approach = _line_poses(pre[:3, 3], T[:3, 3], n, T[:3, :3])
     closing = np.linspace(open_w, lo, n + 1)
     after = _poses(np.stack([p for p, _ in path]), np.stack([R for _, R in path]))
     sweeps = [Sweep(approach, np.full(n + 1, open_w)),
@@ -542,8 +546,7 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     boxes = sweeps = None
     if fast:
         n = _steps((cfg.pregrasp_distance + cfg.approach_overshoot) / cfg.approach_speed, dt)
-        approach = _poses(pre[:3, 3] + np.linspace(0, 1, n + 1)[:, None] * (end - pre[:3, 3]),
-                          T[:3, :3])
+        approach = _line_poses(pre[:3, 3], end, n, T[:3, :3])
         after = _poses(np.array(_cup_path(T[:3, 3], cfg, dt, move)), T[:3, :3])
         sweeps = [Sweep(approach, np.zeros(0)), Sweep(after, np.zeros(0), carried=True)]
         if cfg.freeze_when_clear:
