@@ -1,5 +1,3 @@
-import os
-
 import pytest
 from tiny_config import tiny_toml
 
@@ -9,11 +7,6 @@ def builtin_library():
     from simmees.assets import ObjectLibrary
 
     return ObjectLibrary.builtin()
-
-
-def pytest_configure(config):
-    # Keep test runs off the user's real cache only when asked; CI uses the default cache.
-    os.environ.setdefault("SIMMEES_LOG_LEVEL", "WARNING")
 
 
 #: a tiny demo-preset config (160 x 120 frames, few candidates) for end-to-end tests

@@ -509,3 +509,42 @@ def test_user_gripper_meshes_are_recorded_by_hash(tmp_path):
     _, specs = resolve_end_effectors([str(spec)])  # re-read: the new mesh is the spec's now
     register_specs(specs)
     assert get_end_effector("meshy_gripper").kind == "parallel_jaw"
+
+
+def test_scenes_refuses_a_folder_another_scenes_run_is_writing(tmp_path, capsys):
+    """`simmees scenes` holds a lock like `generate` (before: two runs raced on one folder)."""
+    import socket
+
+    from simmees.cli import main
+    from simmees.generation.run.folder import lock_name
+
+    out = tmp_path / "piles"
+    out.mkdir()
+    lock = out / lock_name("scenes.json")
+    lock.write_text(f"{socket.gethostname()} {os.getppid()}\n")  # a live process holds it
+    assert main(["-q", "scenes", "--out", str(out), "--scenes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "another simmees run" in err and str(lock) in err
+    assert not list((out / "scenes").glob("scene_*.json"))  # nothing written beside it
+    assert lock.exists()  # the other run's lock is left alone
+
+
+def test_log_level_from_the_environment(monkeypatch, capsys):
+    import logging
+
+    from simmees.cli import configure_logging, main
+
+    logger = logging.getLogger("simmees")
+    old = logger.level
+    try:
+        monkeypatch.setenv("SIMMEES_LOG_LEVEL", "warning")
+        configure_logging(verbose=True)
+        assert logger.level == logging.WARNING
+        monkeypatch.delenv("SIMMEES_LOG_LEVEL")
+        configure_logging(verbose=False)
+        assert logger.level == logging.INFO
+        monkeypatch.setenv("SIMMEES_LOG_LEVEL", "LOUD")
+        assert main(["objects", "list"]) == 2  # refused before the verb runs
+        assert "SIMMEES_LOG_LEVEL='LOUD' is not a log level" in capsys.readouterr().err
+    finally:
+        logger.setLevel(old)

@@ -295,7 +295,8 @@ def _builtin_library() -> ObjectLibrary:
     for r in recipes:
         m = meta.get(r.name, {"error": "missing from metadata"})
         if "error" in m:
-            log.info("built-in object %s skipped: %s", r.name, m["error"])
+            # debug, not info: pybullet_data ships one empty blob, named on every load before
+            log.debug("built-in object %s skipped: %s", r.name, m["error"])
             continue
         mat = get_material(r.material)
         score = float(m["complexity"]["score"])

@@ -43,10 +43,18 @@ _WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.ER
 
 
 def configure_logging(verbose: bool) -> None:
-    """simmees' loggers at INFO (DEBUG with ``-v``); every other library's at WARNING, so
-    ``-v`` shows simmees' debug lines, not trimesh's or h5py's."""
+    """simmees' loggers at INFO (DEBUG with ``-v``; ``$SIMMEES_LOG_LEVEL``, e.g. ``WARNING``,
+    overrides both); every other library's at WARNING, so ``-v`` shows simmees' debug lines,
+    not trimesh's or h5py's."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("simmees").setLevel(logging.DEBUG if verbose else logging.INFO)
+    level: int | str = logging.DEBUG if verbose else logging.INFO
+    env = os.environ.get("SIMMEES_LOG_LEVEL", "").strip().upper()
+    if env:
+        if not isinstance(logging.getLevelName(env), int):
+            raise CliError(f"SIMMEES_LOG_LEVEL={env!r} is not a log level; use DEBUG, INFO, "
+                           "WARNING, ERROR or CRITICAL (or unset it)")
+        level = env
+    logging.getLogger("simmees").setLevel(level)
 
 
 def _quiet_broken_pipe() -> None:
@@ -66,8 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    configure_logging(args.verbose)
     try:
+        configure_logging(args.verbose)
         return int(args.func(args) or 0)
     except (CliError, ConfigError, GenerateError) as exc:
         print(f"simmees {args.verb}: error: {exc}", file=sys.stderr)

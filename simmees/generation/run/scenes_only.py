@@ -14,6 +14,7 @@ from simmees.assets.library import load_library
 from simmees.config import Config, config_hash, config_to_dict
 from simmees.generation import physics
 from simmees.generation.run.errors import GenerateError
+from simmees.generation.run.folder import run_lock
 from simmees.generation.scene import Scene, generate_scene
 
 log = logging.getLogger(__name__)
@@ -25,15 +26,22 @@ def settle_scenes(cfg: Config, out: str | Path, force: bool = False,
                   progress: bool = True) -> tuple[list[Scene], int]:
     """Settle scenes ``0 .. cfg.num_scenes - 1`` into ``out/scenes/scene_NNNNNN.json``; returns
     (all scenes, how many were already done). Refuses a folder made with another config
-    unless ``force``."""
-    from tqdm import tqdm
-
+    unless ``force``, and a folder that another ``simmees scenes`` run is writing (the lock
+    ``out/.scenes.json.lock``, as ``generate`` locks its manifest)."""
     out = Path(out)
     scene_dir = out / "scenes"
     try:
         scene_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise GenerateError(f"cannot create output folder {scene_dir}: {exc.strerror}") from None
+    with run_lock(out, "scenes.json"):  # two runs on one folder would race on every scene
+        return _settle_scenes(cfg, out, scene_dir, force, progress)
+
+
+def _settle_scenes(cfg: Config, out: Path, scene_dir: Path, force: bool, progress: bool
+                   ) -> tuple[list[Scene], int]:
+    from tqdm import tqdm
+
     t0 = time.perf_counter()
     library = load_library(cfg.library)
     log.info("%r (%.1f s to load)", library, time.perf_counter() - t0)
