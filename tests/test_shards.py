@@ -126,6 +126,7 @@ def ray_cluster():
     group only (``ray stop`` would end every Ray instance of the user on the machine)."""
     pytest.importorskip("ray")
     import os
+    import secrets
     import shutil
     import signal
     import subprocess
@@ -138,8 +139,13 @@ def ray_cluster():
     assert exe.exists(), f"ray CLI missing next to {sys.executable}"
     port = _free_port()
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: unix socket paths <= 107 chars
+    # Ray >= 2.61 refuses to start a cluster without an auth token (token mode is its
+    # default): the cluster, the probe and this process's driver share one, as a user's would
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", PYTHONPATH=os.pathsep.join(sys.path),
-               OMP_NUM_THREADS="1")
+               OMP_NUM_THREADS="1", **auth)
+    saved = {k: os.environ.get(k) for k in auth}
+    os.environ.update(auth)
     proc = subprocess.Popen(
         [str(exe), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
          f"--temp-dir={temp}", "--include-dashboard=false", "--disable-usage-stats",
@@ -174,6 +180,11 @@ def ray_cluster():
             except subprocess.TimeoutExpired:
                 continue
         shutil.rmtree(temp, ignore_errors=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def test_ray_backend_equals_local(runs, tmp_path, ray_cluster):
@@ -191,3 +202,26 @@ def test_ray_backend_equals_local(runs, tmp_path, ray_cluster):
                 h5py.File(out / "scenes" / scene_filename(sid)) as fb:
             for name, g in fa["end_effectors"].items():
                 assert g["label"][()].tobytes() == fb["end_effectors"][name]["label"][()].tobytes()
+
+
+def test_ray_cluster_refusing_the_token_is_a_clear_error(runs, tmp_path, ray_cluster):
+    """A driver without the cluster's token (Ray >= 2.61 clusters require one) gets one line
+    naming RAY_AUTH_TOKEN, not Ray's traceback (before: an AuthenticationError traceback)."""
+    import os
+    import subprocess
+    import sys
+
+    if not hasattr(pytest.importorskip("ray").exceptions, "AuthenticationError"):
+        pytest.skip("this Ray has no token authentication")
+    _, base, _, _ = runs
+    env = dict(os.environ, RAY_AUTH_TOKEN="0" * 64)  # not the cluster's
+    proc = subprocess.run(
+        [sys.executable, "-m", "simmees", "-q"] + base + ["--out", str(tmp_path / "r"),
+                                                         "--backend", "ray",
+                                                         "--ray-address", ray_cluster],
+        env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("simmees generate: error: the Ray cluster at") and \
+        "RAY_AUTH_TOKEN" in last
+    assert "Traceback" not in proc.stderr

@@ -71,7 +71,17 @@ def run_on_ray(
             kw["address"] = address
         elif workers:
             kw["num_cpus"] = workers
-        ray.init(**kw)
+        auth_error = getattr(ray.exceptions, "AuthenticationError", None)
+        try:
+            ray.init(**kw)
+        except Exception as exc:
+            if auth_error is None or not isinstance(exc, auth_error):
+                raise
+            raise GenerateError(
+                f"the Ray cluster at {address} refused this driver: {exc}. Ray >= 2.61 "
+                "clusters require a token: run this with the cluster's token in "
+                "RAY_AUTH_TOKEN (`ray get-auth-token` on the head node prints it) and "
+                "RAY_AUTH_MODE=token, as every node has it (docs/scale.md)") from None
     try:
         n = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         n = max(1, min(n, len(todo)))
