@@ -12,9 +12,17 @@ import torch
 from simmees.cli import main
 from simmees.datasets.dense import view_directions
 from simmees.eval.submission import check_submission, list_submission
+from simmees.learning.features import (
+    D_LOCAL,
+    PCA_NORMAL_COLUMNS,
+    RADII,
+    LocalShape,
+    local_shape_features,
+    pca_normals,
+)
 from simmees.learning.models import D_IN, PointHeads, point_features
 from simmees.learning.predict import decode_grasps, nms_order, predict
-from simmees.learning.train import TrainConfig, load_checkpoint, train
+from simmees.learning.train import TrainConfig, load_checkpoint, lr_at, train
 
 
 def test_features_and_heads_shapes():
@@ -28,6 +36,63 @@ def test_features_and_heads_shapes():
     assert logits.shape == (2, 50) and f.shape == (2, 50, 16)
     cls = net.classify(f[0, :7])
     assert cls["view"].shape == (7, 300) and cls["rotation"].shape == (7, 12)
+
+
+def _plane_and_ball(rng):
+    """A tilted plane 0.6 m in front of the camera (z forward) and a 2 cm ball on it."""
+    u = rng.uniform(-0.1, 0.1, (3000, 2))
+    tilt = np.deg2rad(30)
+    n_true = np.array([0.0, -np.sin(tilt), -np.cos(tilt)])  # faces the camera (n · p < 0)
+    a = np.array([1.0, 0.0, 0.0])
+    b = np.cross(n_true, a)
+    plane = np.array([0, 0, 0.6]) + u[:, :1] * a + u[:, 1:] * b
+    d = rng.normal(size=(800, 3))
+    ball = np.array([0.0, 0, 0.6]) + 0.02 * n_true + 0.02 * d / np.linalg.norm(d, axis=1)[:, None]
+    ball = ball[np.einsum("ij,j->i", ball - ball.mean(0), n_true) > -0.005]  # the seen cap
+    return plane, ball, n_true
+
+
+def test_local_shape_sees_a_flat_patch_and_a_bump():
+    rng = np.random.default_rng(0)
+    plane, ball, n_true = _plane_and_ball(rng)
+    p = np.concatenate([plane, ball])
+    cam = np.eye(4)
+    cam[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # a proper rotation (the camera's pose)
+    f = local_shape_features(p, np.tile(-n_true, (len(p), 1)), np.zeros_like(p), cam)
+    assert f.shape == (len(p), D_LOCAL) and f.dtype == np.float32 and np.isfinite(f).all()
+    r_c = np.linalg.norm(plane - [0, 0, 0.6], axis=1)
+    far = (r_c > 0.05) & (r_c < 0.08)  # off the ball's neighbourhoods, inside the plane's edge
+    for j in range(len(RADII)):
+        npca = f[: len(plane), PCA_NORMAL_COLUMNS[j]]
+        # on the plane away from the ball: the PCA normal is the plane's, facing the camera
+        assert np.allclose(npca[far], n_true, atol=1e-3)
+        curv = f[:, 14 + 11 * j] / 10
+        assert curv[: len(plane)][far].max() < 1e-3
+        top = len(plane) + np.argmax(ball @ n_true)  # the cap's apex: curved, a bump
+        assert curv[top] > 5 * max(curv[: len(plane)][far].max(), 1e-4)
+    assert np.allclose(pca_normals(plane, 0.015)[far], n_true, atol=1e-3)
+    # the cloud normal handed in is the wrong way round: |n · n_pca| ≈ 1 anyway
+    assert np.allclose(f[: len(plane)][far, 17], 1, atol=1e-3)
+    sample = {"points": p.astype(np.float32), "normals": np.tile(n_true, (len(p), 1)),
+              "colors": np.zeros_like(p), "cam_pose": cam}
+    assert LocalShape()(sample, np.random.default_rng(1))["point_features"].shape == f.shape
+
+
+def test_learning_rate_decays_by_the_factor():
+    assert lr_at(2e-3, 10, 0) == pytest.approx(2e-3)
+    assert lr_at(2e-3, 10, 1) == pytest.approx(2e-4)
+    assert lr_at(2e-3, 10, 0.5) == pytest.approx(1.1e-3)
+    assert lr_at(2e-3, 1, 0.7) == pytest.approx(2e-3)
+
+
+def test_decoding_with_an_approach_uses_it():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(10, 3))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    poses, _ = decode_grasps(np.zeros((10, 3)), np.zeros(10, int), np.arange(10) % 12,
+                             np.zeros(10, int), 300, 12, 4, 0.06, approach=x)
+    assert np.allclose(poses[:, :3, 0], x)
+    assert np.allclose(np.linalg.det(poses[:, :3, :3]), 1)
 
 
 def test_decoding_inverts_the_dense_label_convention():
@@ -61,14 +126,43 @@ def test_train_checkpoint_and_predict_a_valid_submission(tiny_dataset, tmp_path,
     assert 1.0 <= ckpt["pos_weight"] <= 20.0  # predict's calibration shift is log of it
     assert json.loads((tmp_path / name / "config.json").read_text())["points"] == 256
     assert bool(model.classes) == (name == "fetch")
+    assert ckpt["features"] == 2 and ckpt["format"] == 2
+    assert model.local[0].in_features == D_LOCAL
     res = predict([path], tiny_dataset, tmp_path / "sub", split="train", device="cpu",
-                  points=512, per_frame=10)
+                  per_frame=10)
     assert res["frames"][name] > 0
+    if name == "suction_15mm":  # direction = the PCA normal at the cup's radius (1.5 cm)
+        from simmees.learning.train import make_dataset
+
+        s = make_dataset(tiny_dataset, name, "train", 256, seed=0)[0]
+        sub = list_submission(tmp_path / "sub")[name]
+        rows = np.load(sub[min(sub)])
+        n = pca_normals(s["points"], RADII[0])
+        i = np.argmin(np.linalg.norm(s["points"][None] - rows[:, None, 4:7], axis=2), axis=1)
+        assert np.allclose(rows[:, 4:7], s["points"][i], atol=1e-6)
+        assert np.allclose(rows[:, 1:4], n[i], atol=1e-4)
     rep = check_submission(tmp_path / "sub", tiny_dataset)
     assert rep.ok, rep.problems
     files = list_submission(tmp_path / "sub")[name]
     assert len(files) == res["frames"][name]
     assert set(res["selection"].values()) == {name}
+
+
+def test_a_version_1_checkpoint_still_predicts(tiny_dataset, tmp_path):
+    cfg = TrainConfig(end_effector="suction_25mm", points=256, batch=2, epochs=1, width=8,
+                      workers=0, device="cpu", features=1)
+    path = train(tiny_dataset, tmp_path / "v1", cfg)
+    ck = torch.load(path, weights_only=False)
+    for k in ("features", "format"):  # what a checkpoint from before version 2 lacks
+        ck.pop(k)
+    ck["config"].pop("features")
+    torch.save(ck, path)
+    model, ckpt = load_checkpoint(path, "cpu")
+    assert ckpt["features"] == 1 and model.local[0].in_features == D_IN
+    res = predict([path], tiny_dataset, tmp_path / "sub", split="train", device="cpu",
+                  points=256, per_frame=5)
+    assert res["frames"]["suction_25mm"] > 0
+    assert check_submission(tmp_path / "sub", tiny_dataset).ok
 
 
 def test_cli_train_and_predict_choose_per_frame(tiny_dataset, tmp_path, capsys):

@@ -45,6 +45,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, help="DataLoader workers (default 2)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default 0: every core)")
     p.add_argument("--seed", type=int, help="seed of the weights and the sampling")
+    p.add_argument("--features", type=int, choices=(1, 2),
+                   help="input features: 2 with local shape (default), 1 without")
+    p.add_argument("--lr-decay", dest="lr_decay", type=float,
+                   help="cosine learning-rate decay factor over the run (default 10; 1 = off)")
     p.add_argument("--device", default="auto", help="auto (cuda when there is one), cpu, cuda")
     p.set_defaults(func=_cmd_train)
 
@@ -54,7 +58,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, help="dataset folder")
     p.add_argument("--out", required=True, help="submission folder")
     p.add_argument("--split", default="test", help="split to predict (default test)")
-    p.add_argument("--points", type=int, default=8192, help="points per cloud (default 8192)")
+    p.add_argument("--points", type=int,
+                   help="points per cloud (default: the checkpoint's training points)")
     p.add_argument("--per-frame", type=int, default=50,
                    help="grasps written per frame and end effector (default 50)")
     p.add_argument("--device", default="auto", help="auto (cuda when there is one), cpu, cuda")

@@ -2,15 +2,20 @@
 per-frame end-effector choice.
 
 Per frame of the split and per checkpoint: the cloud of the dataset (default crop, ``points``
-points), the network's score per point (sigmoid of the logit less log ``pos_weight``: the
+points, by default the checkpoint's training ``points``), its input features (the checkpoint's
+``features`` version, :mod:`simmees.learning.features`), the network's score per point (sigmoid
+of the logit less log ``pos_weight``: the
 training's positive weight w makes the logit log(w p / (1 − p)), so this is a probability
 calibrated alike for every end effector), the object points (world z above
 ``GROUND_Z``) by descending score after a greedy ``nms`` m non-maximum suppression, at most
 ``per_frame`` of them, decoded to rows in the camera frame:
 
-- suction: contact = the point, direction = its outward normal (the cloud's normals face the
-  camera, as the visible surface's outward normals do);
-- parallel jaws: approach x = the predicted view direction, closing axis y = the predicted
+- suction: contact = the point, direction = its outward normal: features version 2 the PCA
+  normal over the cup's lip radius (the seal needs that patch flat), version 1 the cloud's
+  normal (both face the camera, as the visible surface's outward normals do);
+- parallel jaws: approach x = −the PCA normal over 1.5 cm (version 2: the stored candidates
+  approach along −the Darboux normal of that radius) or the predicted view direction (version
+  1), closing axis y = the predicted
   rotation class's centre angle from y0 = normalise((−x_y, x_x, 0)) (the convention of
   :mod:`simmees.datasets.dense`), origin = the point (the candidates' origin is their surface
   point), depth = the predicted depth class's centre, width = the gripper's largest opening (what
@@ -35,6 +40,7 @@ from scipy.spatial import cKDTree
 from simmees.datasets import CUPS, collate
 from simmees.datasets.dense import FINGER_DEPTH, MAX_WIDTH, view_directions
 from simmees.eval.submission import row_width, write_frame
+from simmees.learning.features import PCA_NORMAL_COLUMNS, RADII, local_shape_features
 from simmees.learning.models import point_features
 from simmees.learning.train import load_checkpoint, make_dataset, resolve_device
 
@@ -65,10 +71,16 @@ def nms_order(points: np.ndarray, scores: np.ndarray, radius: float, limit: int)
 
 def decode_grasps(points: np.ndarray, view: np.ndarray, rotation: np.ndarray,
                   depth: np.ndarray, views: int, rotations: int, depths: int,
-                  finger_depth: float) -> tuple[np.ndarray, np.ndarray]:
+                  finger_depth: float, approach: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """(poses (n, 4, 4) T_camera_grasp, depths (n,) m) from class indices (n,) at ``points``
-    (n, 3) camera frame (module docstring)."""
-    x = view_directions(views)[view].astype(np.float64)
+    (n, 3) camera frame (module docstring); ``approach`` (n, 3) unit, when given, replaces the
+    view class's direction (features version 2: −the PCA normal, as the candidates approach)."""
+    if approach is not None:
+        x = np.asarray(approach, np.float64)
+        x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    else:
+        x = view_directions(views)[view].astype(np.float64)
     y0 = np.stack([-x[:, 1], x[:, 0], np.zeros(len(x))], axis=1)
     n0 = np.linalg.norm(y0, axis=1, keepdims=True)
     y0 = np.where(n0 > 1e-9, y0 / np.maximum(n0, 1e-12), np.array([0.0, 1.0, 0.0]))
@@ -82,17 +94,29 @@ def decode_grasps(points: np.ndarray, view: np.ndarray, rotation: np.ndarray,
 
 
 def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
-          device: torch.device, per_frame: int, nms: float) -> np.ndarray:
-    b = collate([sample])
-    x = point_features(b["points"].to(device), b["normals"].to(device), b["colors"].to(device),
-                       b["cam_pose"].to(device))
+          device: torch.device, per_frame: int, nms: float, seed: int = 0) -> np.ndarray:
+    pts, nrm = sample["points"].astype(np.float64), sample["normals"].astype(np.float64)
+    version = int(ckpt.get("features", 1))
+    if version == 2:
+        f = local_shape_features(pts, nrm, sample["colors"], sample["cam_pose"],
+                                 np.random.default_rng(seed))
+        x = torch.from_numpy(f)[None].to(device)
+        # the PCA normal at the radius nearest the cup's lip (suction) or the Darboux radius
+        # (1.5 cm, the jaws' candidates approach along −normal) replaces the cloud's normal
+        r = get_end_effector_spec_radius(name)
+        j = int(np.argmin([abs(q - r) for q in RADII]))
+        nrm = f[:, PCA_NORMAL_COLUMNS[j]].astype(np.float64)
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+    else:
+        b = collate([sample])
+        x = point_features(b["points"].to(device), b["normals"].to(device),
+                           b["colors"].to(device), b["cam_pose"].to(device))
     with torch.no_grad():
         logits, feats = model(x)
     # BCE with the positives weighted w learns logit = log(w p / (1 - p)): subtracting log w
     # gives a calibrated probability, comparable across end effectors (the modular choice)
     shift = math.log(float(ckpt.get("pos_weight", 1.0)))
     score = torch.sigmoid(logits[0] - shift).cpu().numpy().astype(np.float64)
-    pts, nrm = sample["points"].astype(np.float64), sample["normals"].astype(np.float64)
     cam = sample["cam_pose"].astype(np.float64)
     off = np.flatnonzero(pts @ cam[2, :3] + cam[2, 3] > GROUND_Z)
     keep = off[nms_order(pts[off], score[off], nms, per_frame)]
@@ -101,8 +125,10 @@ def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
     with torch.no_grad():
         cls = {k: v.argmax(-1).cpu().numpy() for k, v in model.classify(feats[0, keep]).items()}
     d = ckpt["dense"]
+    approach = -nrm[keep] if version == 2 else None
     poses, depth = decode_grasps(pts[keep], cls["view"], cls["rotation"], cls["depth"],
-                                 d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name])
+                                 d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name],
+                                 approach=approach)
     n = len(keep)
     from simmees.assets.end_effectors import get_end_effector  # trimesh: only when predicting
 
@@ -111,11 +137,22 @@ def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
                             poses[:, :3, :3].reshape(n, 9), poses[:, :3, 3], np.zeros(n)])
 
 
+def get_end_effector_spec_radius(name: str) -> float:
+    """The radius whose PCA normal a prediction of ``name`` uses: a cup's lip radius, else the
+    candidates' Darboux radius (1.5 cm; m)."""
+    if name in CUPS:
+        from simmees.assets.end_effectors import get_end_effector
+
+        return float(get_end_effector(name).spec.cup_radius)
+    return 0.015
+
+
 def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
-            split: str = "test", device: str = "auto", points: int = 8192, per_frame: int = 50,
-            nms: float = 0.02) -> dict[str, Any]:
+            split: str = "test", device: str = "auto", points: int | None = None,
+            per_frame: int = 50, nms: float = 0.02) -> dict[str, Any]:
     """Write every checkpoint's rows for ``split`` under ``out`` and ``out/selection.json``;
-    returns ``{"frames": {ee: n}, "selection": {...}}``."""
+    returns ``{"frames": {ee: n}, "selection": {...}}``. ``points`` per cloud: default the
+    checkpoint's training ``points`` (the local-shape features depend on the density)."""
     out = Path(out)
     dev = resolve_device(device)
     best: dict[str, tuple[float, str]] = {}
@@ -123,12 +160,13 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
     for path in checkpoints:
         model, ckpt = load_checkpoint(path, str(dev))
         name = ckpt["config"]["end_effector"]
-        ds = make_dataset(data, name, split, points, seed=0)
+        n_pts = int(points or ckpt["config"].get("points", 2048))
+        ds = make_dataset(data, name, split, n_pts, seed=0)
         ds.dense_labels = None  # labels are not read when predicting
         for i in range(len(ds)):
             m = ds.meta(i)
             try:
-                rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms)
+                rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms, seed=i)
             except ValueError as exc:  # no point left in the crop: an empty frame
                 log.warning("%s: %s", name, exc)
                 rows = np.zeros((0, row_width(name)))

@@ -2,16 +2,23 @@
 dense labels and write a checkpoint with its config.
 
 Data: ``SimGraspDataset`` / ``SimSuctionDataset(data, split, end_effector=..., num_points=...,
-transforms=RandomSE3Vertical())`` (the default workspace crop and dense labels) through a
-``DataLoader(num_workers=workers, collate_fn=collate)``. Losses, over the points whose label is
+transforms=Compose([RandomSE3Vertical(), LocalShape()]))`` (the default workspace crop and dense
+labels; :class:`~simmees.learning.features.LocalShape` adds the version-2 input features with
+local shape, computed per sample after the augmentation; ``features=1``: the 11 channels of
+:func:`~simmees.learning.models.point_features`) through a
+``DataLoader(num_workers=workers, collate_fn=collate)``; Adam with a cosine learning-rate decay
+(``lr`` → ``lr / lr_decay``) over the run's epochs or minutes. Losses, over the points whose
+label is
 known (ignore = NaN / −1 never enters a loss): binary cross-entropy of the score logit against
 ``point_graspness`` (a fraction, as a soft target) or ``point_suctionness`` with the positive
 points re-weighted (``pos_weight`` = negatives / positives of the first batches, at most 20);
 for the parallel jaws plus cross-entropy of the view / rotation / depth heads on the points with
 a best grasp. The checkpoint ``OUT/model.pt`` holds ``state_dict``, ``config`` (the
 :class:`TrainConfig`), ``classes`` (head sizes), ``dense`` (the :class:`DenseLabels` used) and
-``history`` (loss per epoch) and ``pos_weight`` (w: the positives' loss weight, by which
-``predict`` calibrates the scores); ``OUT/config.json`` repeats the config.
+``history`` (loss per epoch), ``pos_weight`` (w: the positives' loss weight, by which
+``predict`` calibrates the scores), ``features`` (the input version) and ``format``
+(``CHECKPOINT_FORMAT``; a checkpoint without them is format 1 with features 1 and still loads);
+``OUT/config.json`` repeats the config.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,12 +45,16 @@ from simmees.datasets import (
     SimSuctionDataset,
     collate,
 )
-from simmees.datasets.transforms import RandomSE3Vertical
-from simmees.learning.models import PointHeads, point_features
+from simmees.datasets.transforms import Compose, RandomSE3Vertical
+from simmees.learning.features import D_LOCAL, FEATURES_VERSION, LocalShape
+from simmees.learning.models import D_IN, PointHeads, point_features
 
-__all__ = ["TrainConfig", "train", "load_checkpoint", "resolve_device", "make_dataset"]
+__all__ = ["TrainConfig", "train", "load_checkpoint", "resolve_device", "make_dataset",
+           "feature_size", "lr_at", "CHECKPOINT_FORMAT"]
 
 log = logging.getLogger(__name__)
+#: version of the checkpoint layout: 2 adds ``features`` (the input version) and ``format``
+CHECKPOINT_FORMAT = 2
 
 
 @dataclass
@@ -63,6 +75,12 @@ class TrainConfig:
     threads: int = 0
     device: str = "auto"
     class_weight: float = 0.5
+    #: input features: 2 = with local shape (:mod:`simmees.learning.features`), 1 = the
+    #: 11 channels of :func:`~simmees.learning.models.point_features` (checkpoints before it)
+    features: int = FEATURES_VERSION
+    #: the learning rate falls by ``lr_decay`` × over the run (cosine in the elapsed fraction
+    #: of the epochs or of the minutes, whichever is further); 1 = constant
+    lr_decay: float = 10.0
 
 
 def resolve_device(device: str) -> torch.device:
@@ -91,7 +109,17 @@ def _classes(end_effector: str, dense: DenseLabels) -> dict[str, int]:
     return {"view": dense.views, "rotation": dense.rotations, "depth": dense.depths}
 
 
+def feature_size(version: int) -> int:
+    """Input channels of features ``version`` (1: :data:`~simmees.learning.models.D_IN`,
+    2: :data:`~simmees.learning.features.D_LOCAL`)."""
+    if version not in (1, 2):
+        raise ValueError(f"unknown features version {version}; valid: 1, 2")
+    return D_IN if version == 1 else D_LOCAL
+
+
 def _batch_inputs(batch: dict[str, Any], device: torch.device) -> torch.Tensor:
+    if "point_features" in batch:
+        return batch["point_features"].to(device)
     return point_features(batch["points"].to(device), batch["normals"].to(device),
                           batch["colors"].to(device), batch["cam_pose"].to(device))
 
@@ -104,6 +132,14 @@ def _targets(batch: dict[str, Any], suction: bool, device: torch.device
     return score, cls
 
 
+def lr_at(lr: float, decay: float, done: float) -> float:
+    """The learning rate at the elapsed fraction ``done`` ∈ [0, 1] of a run: cosine from ``lr``
+    down to ``lr / decay``."""
+    f = min(max(done, 0.0), 1.0)
+    lo = lr / max(decay, 1.0)
+    return lo + (lr - lo) * 0.5 * (1.0 + math.cos(math.pi * f))
+
+
 def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
     """Fit ``cfg.end_effector`` on ``data``'s ``cfg.split``; returns the checkpoint path."""
     out = Path(out)
@@ -114,14 +150,15 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
     device = resolve_device(cfg.device)
     dense = DenseLabels()
     suction = cfg.end_effector in CUPS
-    ds = make_dataset(data, cfg.end_effector, cfg.split, cfg.points, cfg.seed,
-                      RandomSE3Vertical(), dense)
+    aug = (Compose([RandomSE3Vertical(), LocalShape()]) if cfg.features == 2
+           else RandomSE3Vertical())
+    ds = make_dataset(data, cfg.end_effector, cfg.split, cfg.points, cfg.seed, aug, dense)
     gen = torch.Generator().manual_seed(cfg.seed)
     loader = DataLoader(ds, batch_size=cfg.batch, shuffle=True, generator=gen,
                         num_workers=cfg.workers, collate_fn=collate,
                         persistent_workers=False)
     classes = _classes(cfg.end_effector, dense)
-    model = PointHeads(classes, width=cfg.width).to(device)
+    model = PointHeads(classes, width=cfg.width, d_in=feature_size(cfg.features)).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     pos_weight: torch.Tensor | None = None
     history: list[float] = []
@@ -132,6 +169,10 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
         ds.set_epoch(epoch)
         losses = []
         for batch in loader:
+            done = max(epoch / max(cfg.epochs, 1),
+                       (time.perf_counter() - t0) / max(60 * cfg.minutes, 1e-9))
+            for g in opt.param_groups:
+                g["lr"] = lr_at(cfg.lr, cfg.lr_decay, done)
             score_t, cls_t = _targets(batch, suction, device)
             known = torch.isfinite(score_t)
             if not known.any():
@@ -163,6 +204,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
             "config": dataclasses.asdict(cfg), "classes": classes,
             "dense": dataclasses.asdict(dense), "history": history,
             "pos_weight": float(pos_weight) if pos_weight is not None else 1.0,
+            "features": cfg.features, "format": CHECKPOINT_FORMAT,
             "seconds": time.perf_counter() - t0}
     path = out / "model.pt"
     torch.save(ckpt, path)
@@ -174,6 +216,8 @@ def load_checkpoint(path: str | Path, device: str = "auto"
                     ) -> tuple[PointHeads, dict[str, Any]]:
     """(the model in eval mode on ``device``, the checkpoint dict) from ``simmees train``."""
     ckpt = torch.load(Path(path).expanduser(), map_location="cpu", weights_only=False)
-    model = PointHeads(ckpt["classes"], width=int(ckpt["config"]["width"]))
+    ckpt.setdefault("features", int(ckpt["config"].get("features", 1)))  # format 1: version 1
+    model = PointHeads(ckpt["classes"], width=int(ckpt["config"]["width"]),
+                       d_in=feature_size(int(ckpt["features"])))
     model.load_state_dict(ckpt["state_dict"])
     return model.to(resolve_device(device)).eval(), ckpt
