@@ -73,20 +73,37 @@ def test_objects_import_and_list(tmp_path, capsys):
     assert main(["objects", "import", str(tmp_path / "nowhere"), str(dst)]) == 2
 
 
-def test_demo_leaderboard_scores_oracle_heuristic_and_random(tmp_path, monkeypatch, capsys):
+def test_demo_leaderboard_scores_oracle_learned_heuristic_and_random(tmp_path, monkeypatch,
+                                                                     capsys):
     import argparse
 
     import simmees.eval.baselines as baselines
     import simmees.eval.evaluate as evaluate
     import simmees.eval.leaderboard as leaderboard
+    import simmees.learning.predict as predict
     from simmees.cli.generate import _demo_leaderboard
+    from simmees.learning.pretrained import pretrained_checkpoints
 
-    written, scored = [], []
+    ckpts = pretrained_checkpoints()
+    assert [p.stem for p in ckpts] == ["fetch", "robotiq_2f140", "suction_15mm", "suction_25mm"]
+    assert sum(p.stat().st_size for p in ckpts) <= 5 * 2**20  # the bound on shipping
+
+    written, scored, predicted = [], [], []
+
+    def fake_predict(checkpoints, data, out, **kw):
+        predicted.append([p.stem for p in checkpoints])
+        out.mkdir(parents=True)
+        (out / "selection.json").write_text('{"3/0": "suction_15mm"}')
+
     monkeypatch.setattr(baselines, "write_baseline", lambda name, *a, **k: written.append(name))
-    monkeypatch.setattr(evaluate, "evaluate", lambda *a, method, **k: scored.append(method)
-                        or {"method": method})
+    monkeypatch.setattr(predict, "predict", fake_predict)
+    monkeypatch.setattr(evaluate, "evaluate", lambda *a, method, selection=None, **k:
+                        scored.append((method, selection)) or {"method": method})
     monkeypatch.setattr(leaderboard, "render", lambda res, fmt: "|".join(r["method"] for r in res))
     args = argparse.Namespace(out=str(tmp_path), workers=1, quiet=True)
     assert _demo_leaderboard(args) == 0
-    assert written == scored == ["oracle", "heuristic", "random"]
-    assert capsys.readouterr().out.strip() == "oracle|heuristic|random"
+    assert written == ["oracle", "heuristic", "random"]
+    assert predicted == [[p.stem for p in ckpts]]
+    assert scored == [("oracle", None), ("learned", {"3/0": "suction_15mm"}),
+                      ("heuristic", None), ("random", None)]
+    assert capsys.readouterr().out.strip() == "oracle|learned|heuristic|random"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
@@ -64,13 +65,34 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return rc
 
 
-#: the baselines `simmees demo` scores, best expected first (its leaderboard separates them)
-DEMO_BASELINES: tuple[str, ...] = ("oracle", "heuristic", "random")
+#: the methods `simmees demo` scores, best expected first (its leaderboard separates them);
+#: ``learned`` = the shipped pre-trained checkpoints (:mod:`simmees.learning.pretrained`),
+#: left out with a note when torch is not installed
+DEMO_BASELINES: tuple[str, ...] = ("oracle", "learned", "heuristic", "random")
+
+
+def _demo_learned(out: Path, pred: Path) -> Path | None:
+    """Predict the demo's test split with the shipped checkpoints into ``pred``; returns the
+    learned end-effector choice (``selection.json``), or None when torch or the checkpoints
+    are missing."""
+    try:
+        from simmees.learning.predict import predict
+        from simmees.learning.pretrained import pretrained_checkpoints
+    except ImportError as exc:  # the generate profile has no torch
+        log.warning("demo: no learned baseline (%s); install 'simmees[train]'", exc)
+        return None
+    ckpts = pretrained_checkpoints()
+    if not ckpts:
+        log.warning("demo: no pre-trained checkpoint shipped; no learned baseline")
+        return None
+    predict(ckpts, out, pred, split="test", device="cpu")
+    return pred / "selection.json"
 
 
 def _demo_leaderboard(args: argparse.Namespace) -> int:
     """The demo's last step: the oracle (the dataset's own positive labels, the ceiling), the
-    heuristic and the random baselines on the test split, evaluated side by side."""
+    learned baseline (pre-trained checkpoints shipped in the package), the heuristic and the
+    random baselines on the test split, evaluated side by side."""
     from simmees.eval.baselines import write_baseline
     from simmees.eval.evaluate import evaluate
     from simmees.eval.leaderboard import render
@@ -79,10 +101,17 @@ def _demo_leaderboard(args: argparse.Namespace) -> int:
     results = []
     for name in DEMO_BASELINES:
         pred = out / "baselines" / name
-        write_baseline(name, out, pred, split="test")
+        selection = None
+        if name == "learned":
+            sel = _demo_learned(out, pred)
+            if sel is None:
+                continue
+            selection = json.loads(sel.read_text())
+        else:
+            write_baseline(name, out, pred, split="test")
         results.append(evaluate(pred, out, split="test", out=out / "results" / f"{name}.json",
                                 workers=args.workers or os.cpu_count() or 1, method=name,
-                                progress=not args.quiet))
+                                selection=selection, progress=not args.quiet))
     print(render(results, "md"))
     return 0
 
