@@ -90,20 +90,27 @@ def test_demo_leaderboard_scores_oracle_learned_heuristic_and_random(tmp_path, m
 
     written, scored, predicted = [], [], []
 
-    def fake_predict(checkpoints, data, out, **kw):
-        predicted.append([p.stem for p in checkpoints])
-        out.mkdir(parents=True)
-        (out / "selection.json").write_text('{"3/0": "suction_15mm"}')
+    def fake_predict(checkpoints, data, out, split, **kw):
+        predicted.append((split, [p.stem for p in checkpoints]))
+        out.mkdir(parents=True, exist_ok=True)
+        sel = {"train": {"0/0": "fetch"}, "val": {}, "test": {"3/0": "suction_15mm"}}[split]
+        (out / "selection.json").write_text(json.dumps(sel))  # each call overwrites it
+        return {"selection": sel}
 
-    monkeypatch.setattr(baselines, "write_baseline", lambda name, *a, **k: written.append(name))
+    monkeypatch.setattr(baselines, "write_baseline",
+                        lambda name, *a, split, **k: written.append((name, split)))
     monkeypatch.setattr(predict, "predict", fake_predict)
-    monkeypatch.setattr(evaluate, "evaluate", lambda *a, method, selection=None, **k:
-                        scored.append((method, selection)) or {"method": method})
+    monkeypatch.setattr(evaluate, "evaluate", lambda *a, method, split, selection=None, **k:
+                        scored.append((method, split, selection)) or {"method": method})
     monkeypatch.setattr(leaderboard, "render", lambda res, fmt: "|".join(r["method"] for r in res))
     args = argparse.Namespace(out=str(tmp_path), workers=1, quiet=True)
     assert _demo_leaderboard(args) == 0
-    assert written == ["oracle", "heuristic", "random"]
-    assert predicted == [[p.stem for p in ckpts]]
-    assert scored == [("oracle", None), ("learned", {"3/0": "suction_15mm"}),
-                      ("heuristic", None), ("random", None)]
+    assert written == [("oracle", "all"), ("heuristic", "all"), ("random", "all")]
+    # the demo scores every frame: the checkpoints were trained on another dataset
+    names = [p.stem for p in ckpts]
+    assert predicted == [("train", names), ("val", names), ("test", names)]
+    both = {"0/0": "fetch", "3/0": "suction_15mm"}  # the union of the splits' choices
+    assert scored == [("oracle", "all", None), ("learned", "all", both),
+                      ("heuristic", "all", None), ("random", "all", None)]
+    assert json.loads((tmp_path / "baselines" / "learned" / "selection.json").read_text()) == both
     assert capsys.readouterr().out.strip() == "oracle|learned|heuristic|random"

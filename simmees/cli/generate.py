@@ -69,12 +69,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 #: ``learned`` = the shipped pre-trained checkpoints (:mod:`simmees.learning.pretrained`),
 #: left out with a note when torch is not installed
 DEMO_BASELINES: tuple[str, ...] = ("oracle", "learned", "heuristic", "random")
+#: the frames the demo scores: every split — no method is trained on the demo data (the
+#: checkpoints come from another dataset), and its test split alone is one scene
+DEMO_SPLIT = "all"
 
 
 def _demo_learned(out: Path, pred: Path) -> Path | None:
-    """Predict the demo's test split with the shipped checkpoints into ``pred``; returns the
-    learned end-effector choice (``selection.json``), or None when torch or the checkpoints
-    are missing."""
+    """Predict every frame of the demo data (``DEMO_SPLIT``) with the shipped checkpoints into
+    ``pred``; returns the learned end-effector choice (``selection.json``), or None when torch
+    or the checkpoints are missing."""
     try:
         from simmees.learning.predict import predict
         from simmees.learning.pretrained import pretrained_checkpoints
@@ -85,14 +88,18 @@ def _demo_learned(out: Path, pred: Path) -> Path | None:
     if not ckpts:
         log.warning("demo: no pre-trained checkpoint shipped; no learned baseline")
         return None
-    predict(ckpts, out, pred, split="test", device="cpu")
-    return pred / "selection.json"
+    selection: dict[str, str] = {}
+    for split in ("train", "val", "test"):  # the Datasets read one split at a time
+        selection.update(predict(ckpts, out, pred, split=split, device="cpu")["selection"])
+    path = pred / "selection.json"
+    path.write_text(json.dumps(dict(sorted(selection.items())), indent=1) + "\n")
+    return path
 
 
 def _demo_leaderboard(args: argparse.Namespace) -> int:
     """The demo's last step: the oracle (the dataset's own positive labels, the ceiling), the
     learned baseline (pre-trained checkpoints shipped in the package), the heuristic and the
-    random baselines on the test split, evaluated side by side."""
+    random baselines on every frame (``DEMO_SPLIT``), evaluated side by side."""
     from simmees.eval.baselines import write_baseline
     from simmees.eval.evaluate import evaluate
     from simmees.eval.leaderboard import render
@@ -108,8 +115,9 @@ def _demo_leaderboard(args: argparse.Namespace) -> int:
                 continue
             selection = json.loads(sel.read_text())
         else:
-            write_baseline(name, out, pred, split="test")
-        results.append(evaluate(pred, out, split="test", out=out / "results" / f"{name}.json",
+            write_baseline(name, out, pred, split=DEMO_SPLIT)
+        results.append(evaluate(pred, out, split=DEMO_SPLIT,
+                                out=out / "results" / f"{name}.json",
                                 workers=args.workers or os.cpu_count() or 1, method=name,
                                 selection=selection, progress=not args.quiet))
     print(render(results, "md"))
