@@ -279,6 +279,21 @@ class DynamicsConfig:
     #: fast path, with freeze_lifted: also freeze objects at rest beside (in x / y) the region
     #: the rest of the motion can sweep (experimental)
     lifted_lateral: bool = False
+    #: fast path: constraint-solver iterations per step on the approach (parallel jaws: until
+    #: the fingers start closing; suction: until the cup attaches), 0: solver_iterations. The
+    #: warm-up that makes the start state, and everything after the grasp, use solver_iterations
+    fast_approach_iterations: int = 0
+    #: fast path, parallel jaws: solver iterations per step while the fingers close (until the
+    #: target is released into the grip), 0: solver_iterations
+    fast_closing_iterations: int = 0
+    #: fast path, after the warm-up: the solver stops iterating on a step once its residual
+    #: (sum of squared impulse changes of one iteration, (N s)^2) falls below this (pybullet's
+    #: ``solverResidualThreshold``; negative: pybullet's default, 1e-7)
+    fast_residual_threshold: float = -1.0
+    #: fast path, after the warm-up: contact points with a separation above this (m) are kept
+    #: in the manifolds but not given to the solver (every body's
+    #: ``contactProcessingThreshold``; negative: all of them, Bullet's default)
+    fast_contact_processing: float = -1.0
     #: fast path: also freeze, mid-trial, objects left clear of the lifted target (experimental:
     #: makes results depend on the order of candidates; see docs/dynamics.md)
     freeze_when_clear: bool = False
@@ -371,7 +386,9 @@ RULES: dict[str, str] = {
     "dynamics.min_lift": ">=0", "dynamics.mode": "enum:clutter|single",
     "dynamics.lazy_closure": "finite", "dynamics.path_skip": "bool",
     "dynamics.miss_recheck": "bool", "dynamics.freeze_lifted": "bool",
-    "dynamics.lifted_lateral": "bool",
+    "dynamics.lifted_lateral": "bool", "dynamics.fast_approach_iterations": "int>=0",
+    "dynamics.fast_closing_iterations": "int>=0",
+    "dynamics.fast_residual_threshold": "finite", "dynamics.fast_contact_processing": "finite",
     "dynamics.arm_force": ">0", "dynamics.approach_speed": ">0",
     "dynamics.approach_overshoot": ">=0", "dynamics.lift_duration": ">0",
     "dynamics.shake_duration": ">=0", "dynamics.shake_frequency": ">=0",

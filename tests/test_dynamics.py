@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from simmees.assets.end_effectors import get_end_effector
 from simmees.assets.library import ObjectLibrary
 from simmees.config import Config, DynamicsConfig
 from simmees.generation.dynamics.trials import REASONS, simulate_grasps
@@ -437,3 +438,80 @@ def test_miss_recheck_ends_jaws_closing_away_from_the_target():
                            config=DynamicsConfig(fast=False))
     assert fast.reason[0] == "empty" and not full.success[0]
     assert fast.steps[0] < off.steps[0]
+
+
+def test_fast_solver_settings_act_after_the_warm_up_on_the_fast_path_only():
+    """``fast_approach_iterations`` / ``fast_closing_iterations`` / ``fast_residual_threshold``
+    / ``fast_contact_processing``: the fast path's start state is the full-fidelity warm-up's
+    (they act after it), the iteration counts hold in their phase only, full fidelity ignores
+    them, and on the fast path they change the physics, not the verdict."""
+    import pybullet as pb
+
+    from simmees.generation.physics import disconnect
+
+    plain = dict(fast_approach_iterations=0, fast_closing_iterations=0,
+                 fast_residual_threshold=-1.0, fast_contact_processing=-1.0)
+    cheap = dict(fast_approach_iterations=3, fast_closing_iterations=4,
+                 fast_residual_threshold=1e-6, fast_contact_processing=0.0)
+    starts, iters = [], []
+    for over in (plain, cheap):
+        client, ctx = _trial_context(PILE, cfg=DynamicsConfig(**over))
+
+        def n_iter():
+            return pb.getPhysicsEngineParameters(physicsClientId=client)["numSolverIterations"]
+
+        try:
+            starts.append([pb.getBasePositionAndOrientation(b, physicsClientId=client)
+                           for b in ctx.world.bodies.values()])
+            iters.append(n_iter())
+            ctx.begin(ctx.world.bodies[1])
+            iters.append(n_iter())
+            ctx.solver_phase("closing")
+            iters.append(n_iter())
+            ctx.solver_phase("hold")
+            iters.append(n_iter())
+            ctx.solver_phase("closing")
+            ctx.end()
+            iters.append(n_iter())
+        finally:
+            ctx.close()
+            disconnect(client)
+    assert iters == [50] * 5 + [50, 3, 4, 50, 50]
+    assert starts[0] == starts[1]          # the 20 kg plate settled with 50 iterations in both
+    poses = np.stack([_top_down(TOP - 0.02), _tilted(_top_down(TOP - 0.02), 8.0)])
+    runs = {(fast, name): simulate_grasps(LIGHT, LIB, "fetch", poses, target_ids=[1, 1],
+                                          config=DynamicsConfig(fast=fast, **over))
+            for fast in (False, True) for name, over in (("plain", plain), ("cheap", cheap))}
+    for key in ("success", "reason", "lift", "slip", "steps"):
+        np.testing.assert_array_equal(getattr(runs[False, "plain"], key),
+                                      getattr(runs[False, "cheap"], key), err_msg=key)
+    np.testing.assert_array_equal(runs[True, "cheap"].success, runs[False, "plain"].success)
+    assert runs[False, "plain"].success.all()
+    assert not np.array_equal(runs[True, "cheap"].lift, runs[True, "plain"].lift)
+
+
+def test_jaws_shut_on_a_target_both_fingers_touch_are_not_empty():
+    """Fast path, ``closed_gap``: jaws that close to within the gap of ``min_width`` end the
+    trial as ``empty`` only when a finger is off the target. With the gap just above the
+    opening at which the fingers clamp the 5 cm box (as when they pinch a thin part of an
+    object, or press into one: bench scene 3's Fetch lifts, which full fidelity lifts), the
+    trial goes on and lifts the box, as full fidelity does; a gap on nothing still ends
+    it ``empty`` early."""
+    pose = _top_down(TOP - 0.02)[None]
+    free = simulate_grasps(LIGHT, LIB, "fetch", pose, target_ids=[1],
+                           config=DynamicsConfig(closed_gap=-1.0))
+    assert free.success[0], free.reason
+    clamp = float(free.width[0])
+    gap = clamp + 0.001 - get_end_effector("fetch").spec.min_width
+    r = simulate_grasps(LIGHT, LIB, "fetch", pose, target_ids=[1],
+                        config=DynamicsConfig(closed_gap=gap))
+    assert r.success[0], r.reason
+    beside = pose.copy()
+    beside[0, 0, 3] += 0.12                      # jaws close on nothing, 12 cm to the side
+    e = simulate_grasps(LIGHT, LIB, "fetch", beside, target_ids=[1],
+                        config=DynamicsConfig(closed_gap=0.001, miss_check=False,
+                                              miss_recheck=False))
+    full = simulate_grasps(LIGHT, LIB, "fetch", beside, target_ids=[1],
+                           config=DynamicsConfig(fast=False))
+    assert e.reason[0] == "empty" and not full.success[0]
+    assert e.steps[0] < full.steps[0] / 2

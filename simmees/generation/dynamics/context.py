@@ -71,6 +71,10 @@ class TrialContext:
         start = {b: pb.getBasePositionAndOrientation(b, physicsClientId=self.c)
                  for b in world.bodies.values()}
         self.unsettled = self._warm_up(cfg.warmup_duration)
+        #: solver iterations per step now (:meth:`solver_phase`)
+        self._iterations = cfg.solver_iterations
+        if cfg.fast:
+            self._fast_engine()
         self.held: set[int] = set()
         self.floating: int | None = None
         if hold_target:
@@ -118,6 +122,36 @@ class TrialContext:
                 out.add(b)
         return out
 
+    def _fast_engine(self) -> None:
+        """Fast path, after the warm-up (the start state is the full-fidelity one): the solver
+        settings ``cfg.fast_residual_threshold`` and ``cfg.fast_contact_processing`` (each only
+        where set; the per-phase iteration counts are set by :meth:`solver_phase`)."""
+        cfg, c = self.cfg, self.c
+        if cfg.fast_residual_threshold >= 0:
+            pb.setPhysicsEngineParameter(solverResidualThreshold=cfg.fast_residual_threshold,
+                                         physicsClientId=c)
+        if cfg.fast_contact_processing >= 0:
+            links = [(b, -1) for b in (self.world.ground, *self.world.bodies.values())]
+            links += [(self.gripper.body, link) for link in (-1, *self.gripper.fingers)]
+            for b, link in links:
+                pb.changeDynamics(b, link, contactProcessingThreshold=cfg.fast_contact_processing,
+                                  physicsClientId=c)
+
+    def solver_phase(self, phase: str) -> None:
+        """Fast path: the constraint-solver iterations per step for the trial phase now
+        starting: ``"approach"`` (``cfg.fast_approach_iterations``), ``"closing"``
+        (``cfg.fast_closing_iterations``) or ``"hold"`` (``cfg.solver_iterations``; also what
+        :meth:`end` leaves). A count of 0 means ``cfg.solver_iterations``; no-op on full
+        fidelity."""
+        if self.planner is None:
+            return
+        cfg = self.cfg
+        n = {"approach": cfg.fast_approach_iterations,
+             "closing": cfg.fast_closing_iterations}.get(phase, 0) or cfg.solver_iterations
+        if n != self._iterations:
+            pb.setPhysicsEngineParameter(numSolverIterations=int(n), physicsClientId=self.c)
+            self._iterations = n
+
     def begin(self, target: int, sweeps: list[Sweep] | None = None,
               grasp: np.ndarray | None = None) -> float:
         """Reset to the trial start state and freeze what may be frozen (fast path, when the
@@ -148,6 +182,7 @@ class TrialContext:
         self.floating = None
         if target in self.held:
             self.freeze([target])
+        self.solver_phase("approach")
         return self.body_pose(target)[2, 3]
 
     def _probe(self, body: int) -> tuple[int, np.ndarray]:
@@ -237,6 +272,7 @@ class TrialContext:
             self._reinsert(b)
         self._undo = []
         self.constraints, self.filtered, self.frozen = [], [], []
+        self.solver_phase("hold")
         self.floating = None
         self.lazy = {}
         self.lateral = None

@@ -115,6 +115,7 @@ def run_floor_drop(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: flo
         return finish("empty")
     if close_jaws(ctx, g, T, body, open_w, recheck=False):
         return finish("empty")
+    ctx.solver_phase("hold")
     ctx.release(body)
     g.drive(T[:3, 3], quat)
     ctx.step(_steps(0.05, dt))

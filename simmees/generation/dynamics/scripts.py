@@ -235,10 +235,12 @@ def _cup_path(start: np.ndarray, cfg: DynamicsConfig, dt: float, move: np.ndarra
 def close_jaws(ctx: TrialContext, g: GripperBody, T: np.ndarray, body: int, open_w: float,
                recheck: bool) -> bool:
     """Make the target weightless and close the jaws until they stall; True when the trial is
-    decided ``empty`` on the way (fast path only: the jaws shut to the joint limit, or with
-    ``recheck`` the target was pushed out of the closing fingers' way and came to rest)."""
+    decided ``empty`` on the way (fast path only: the jaws shut to within ``cfg.closed_gap`` of
+    the joint limit with at most one finger touching the target, or with ``recheck`` the target
+    was pushed out of the closing fingers' way and came to rest)."""
     cfg, dt, fast = ctx.cfg, ctx.dt, ctx.planner is not None
     ctx.float_target(body)
+    ctx.solver_phase("closing")
     g.close()
     still = 0
     every = max(1, cfg.check_interval)
@@ -247,8 +249,10 @@ def close_jaws(ctx: TrialContext, g: GripperBody, T: np.ndarray, body: int, open
     closed = False
     for k in range(_steps(travel / FINGER_SPEED + 0.2, dt)):
         ctx.step()
-        # at the joint limit the fingers jitter (motor vs limit) instead of stalling
-        closed = fast and g.width() <= shut
+        # at the joint limit the fingers jitter (motor vs limit) instead of stalling; jaws
+        # that shut on a target both fingers touch are pinching a thin part of it (or have
+        # pressed into it): that may hold, so only jaws shut with a finger off it are empty
+        closed = fast and g.width() <= shut and min(g.contacts_with(body)) == 0
         speed = g.width_speed() if fast and cfg.stall_on_width else g.finger_speed()
         still = still + 1 if k >= 6 and (closed or speed < 0.005) else 0
         if still >= 6:
@@ -304,6 +308,7 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
         return finish("empty")
     if close_jaws(ctx, g, T, body, open_w, recheck=cfg.miss_recheck):
         return finish("empty")
+    ctx.solver_phase("hold")
     ctx.release(body)
     ctx.step(_steps(0.05, dt))
     left, right = g.contacts_with(body)
@@ -381,6 +386,7 @@ def run_suction(ctx: TrialContext, T: np.ndarray, target_id: int, _w: float = 0.
     bend0 = _angle(T_cup[:3, 0], -(R_mesh @ n_local))
     if bend0 > spec.bend_limit:
         return ctx.outcome(body, z0, "tilt", contacts=(1, 0), max_force=0.0, max_bend=bend0)
+    ctx.solver_phase("hold")
     ctx.release(body)          # dynamic before the joint exists, as in clutter mode
     child = np.linalg.inv(ctx.body_pose(body)) @ T_cup
     cpos, cquat = matrix_to_pose(child)
