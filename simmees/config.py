@@ -258,8 +258,9 @@ class DynamicsConfig:
     #: fast path: a lifted parallel-jaw target touched by neither finger for this many steps
     #: (counted at the checks) is ``dropped``
     drop_steps: int = 12
-    #: fast path: parallel jaws closed to within this (m) of min_width hold nothing: the closing
-    #: stops there and the trial ends as ``empty`` (negative: off)
+    #: fast path: parallel jaws closed to within this (m) of min_width with a finger off the
+    #: target hold nothing: the closing stops there and the trial ends as ``empty`` (negative:
+    #: off; jaws shut on a target both fingers touch close on as in full fidelity)
     closed_gap: float = 0.001
     #: fast path: the closing jaws count as stalled when their opening stops changing (the
     #: fingers may still move together, sliding the object); False: when both fingers stop

@@ -457,8 +457,8 @@ def test_fast_solver_settings_act_after_the_warm_up_on_the_fast_path_only():
     for over in (plain, cheap):
         client, ctx = _trial_context(PILE, cfg=DynamicsConfig(**over))
 
-        def n_iter():
-            return pb.getPhysicsEngineParameters(physicsClientId=client)["numSolverIterations"]
+        def n_iter(c=client):
+            return pb.getPhysicsEngineParameters(physicsClientId=c)["numSolverIterations"]
 
         try:
             starts.append([pb.getBasePositionAndOrientation(b, physicsClientId=client)
