@@ -687,7 +687,10 @@ def save_config(cfg: Config, path: str | Path) -> None:
 
 #: DynamicsConfig fields added after datasets were hashed, with their defaults
 _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop_duration": 1.0,
-                   "floor_fall_limit": 0.10, "jaw_mass_scale": 1.0}
+                   "floor_fall_limit": 0.10, "jaw_mass_scale": 1.0,
+                   # fast-path solver options, off by default (docs/dynamics.md)
+                   "fast_approach_iterations": 0, "fast_closing_iterations": 0,
+                   "fast_residual_threshold": -1.0, "fast_contact_processing": -1.0}
 
 
 def config_hash(cfg: Config) -> str:
@@ -698,7 +701,8 @@ def config_hash(cfg: Config) -> str:
         data.pop("end_effector_specs", None)
     for key in HASH_NEUTRAL:  # how a dataset is computed, not what it holds
         data.pop(key, None)
-    # the floor-drop settings came later: at their defaults they leave the hash as it was
+    # the floor-drop and fast-path solver settings came later: at their defaults they leave the
+    # hash as it was
     for name, default in _LATER_DYNAMICS.items():
         if data["dynamics"].get(name) == default:
             data["dynamics"].pop(name)

@@ -515,3 +515,16 @@ def test_jaws_shut_on_a_target_both_fingers_touch_are_not_empty():
                            config=DynamicsConfig(fast=False))
     assert e.reason[0] == "empty" and not full.success[0]
     assert e.steps[0] < full.steps[0] / 2
+
+
+def test_fast_solver_settings_enter_the_config_hash_only_when_set():
+    """The fast-path solver options are off by default and then leave ``config_hash`` as it
+    was before they existed; set, they change the fast path's labels and so the hash."""
+    from simmees.config import config_hash
+
+    base = config_hash(Config())
+    for name, value in (("fast_approach_iterations", 10), ("fast_closing_iterations", 20),
+                        ("fast_residual_threshold", 1e-5), ("fast_contact_processing", 0.0)):
+        cfg = Config()
+        setattr(cfg.dynamics, name, value)
+        assert config_hash(cfg) != base, name

@@ -140,7 +140,8 @@ def test_faithful_config_and_default_hash():
     for k in HASH_NEUTRAL:  # how a dataset is computed, never in the hash
         data.pop(k)
     for k in ("jaw_trial", "floor_drop_distance", "floor_drop_duration", "floor_fall_limit",
-              "jaw_mass_scale"):
+              "jaw_mass_scale", "fast_approach_iterations", "fast_closing_iterations",
+              "fast_residual_threshold", "fast_contact_processing"):
         data["dynamics"].pop(k)
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
     assert config_hash(Config()) == old.hexdigest()[:16]
