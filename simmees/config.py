@@ -258,8 +258,9 @@ class DynamicsConfig:
     #: fast path: a lifted parallel-jaw target touched by neither finger for this many steps
     #: (counted at the checks) is ``dropped``
     drop_steps: int = 12
-    #: fast path: parallel jaws closed to within this (m) of min_width hold nothing: the closing
-    #: stops there and the trial ends as ``empty`` (negative: off)
+    #: fast path: parallel jaws closed to within this (m) of min_width with a finger off the
+    #: target hold nothing: the closing stops there and the trial ends as ``empty`` (negative:
+    #: off; jaws shut on a target both fingers touch close on as in full fidelity)
     closed_gap: float = 0.001
     #: fast path: the closing jaws count as stalled when their opening stops changing (the
     #: fingers may still move together, sliding the object); False: when both fingers stop
@@ -279,6 +280,21 @@ class DynamicsConfig:
     #: fast path, with freeze_lifted: also freeze objects at rest beside (in x / y) the region
     #: the rest of the motion can sweep (experimental)
     lifted_lateral: bool = False
+    #: fast path: constraint-solver iterations per step on the approach (parallel jaws: until
+    #: the fingers start closing; suction: until the cup attaches), 0: solver_iterations. The
+    #: warm-up that makes the start state, and everything after the grasp, use solver_iterations
+    fast_approach_iterations: int = 0
+    #: fast path, parallel jaws: solver iterations per step while the fingers close (until the
+    #: target is released into the grip), 0: solver_iterations
+    fast_closing_iterations: int = 0
+    #: fast path, after the warm-up: the solver stops iterating on a step once its residual
+    #: (sum of squared impulse changes of one iteration, (N s)^2) falls below this (pybullet's
+    #: ``solverResidualThreshold``; negative: pybullet's default, 1e-7)
+    fast_residual_threshold: float = -1.0
+    #: fast path, after the warm-up: contact points with a separation above this (m) are kept
+    #: in the manifolds but not given to the solver (every body's
+    #: ``contactProcessingThreshold``; negative: all of them, Bullet's default)
+    fast_contact_processing: float = -1.0
     #: fast path: also freeze, mid-trial, objects left clear of the lifted target (experimental:
     #: makes results depend on the order of candidates; see docs/dynamics.md)
     freeze_when_clear: bool = False
@@ -371,7 +387,9 @@ RULES: dict[str, str] = {
     "dynamics.min_lift": ">=0", "dynamics.mode": "enum:clutter|single",
     "dynamics.lazy_closure": "finite", "dynamics.path_skip": "bool",
     "dynamics.miss_recheck": "bool", "dynamics.freeze_lifted": "bool",
-    "dynamics.lifted_lateral": "bool",
+    "dynamics.lifted_lateral": "bool", "dynamics.fast_approach_iterations": "int>=0",
+    "dynamics.fast_closing_iterations": "int>=0",
+    "dynamics.fast_residual_threshold": "finite", "dynamics.fast_contact_processing": "finite",
     "dynamics.arm_force": ">0", "dynamics.approach_speed": ">0",
     "dynamics.approach_overshoot": ">=0", "dynamics.lift_duration": ">0",
     "dynamics.shake_duration": ">=0", "dynamics.shake_frequency": ">=0",
@@ -669,7 +687,10 @@ def save_config(cfg: Config, path: str | Path) -> None:
 
 #: DynamicsConfig fields added after datasets were hashed, with their defaults
 _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop_duration": 1.0,
-                   "floor_fall_limit": 0.10, "jaw_mass_scale": 1.0}
+                   "floor_fall_limit": 0.10, "jaw_mass_scale": 1.0,
+                   # fast-path solver options, off by default (docs/dynamics.md)
+                   "fast_approach_iterations": 0, "fast_closing_iterations": 0,
+                   "fast_residual_threshold": -1.0, "fast_contact_processing": -1.0}
 
 
 def config_hash(cfg: Config) -> str:
@@ -680,7 +701,8 @@ def config_hash(cfg: Config) -> str:
         data.pop("end_effector_specs", None)
     for key in HASH_NEUTRAL:  # how a dataset is computed, not what it holds
         data.pop(key, None)
-    # the floor-drop settings came later: at their defaults they leave the hash as it was
+    # the floor-drop and fast-path solver settings came later: at their defaults they leave the
+    # hash as it was
     for name, default in _LATER_DYNAMICS.items():
         if data["dynamics"].get(name) == default:
             data["dynamics"].pop(name)
