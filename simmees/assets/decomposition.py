@@ -9,6 +9,20 @@ with V-HACD 4 (``vhacdx``) on first use and stored as
 Nearly convex meshes (volume / hull volume > ``CONVEX_RATIO``) skip V-HACD and store their hull;
 objects made of convex pieces (``asset.pieces_factory``, e.g. pybullet_data's random blobs) store
 those pieces, an exact decomposition.
+
+Closed concave meshes get *surface pieces* first (:func:`surface_pieces`): the faces clustered
+in space, each cluster's hull taken over its surface points and the points halfway to the
+opposite wall. V-HACD at the resolution we can afford makes thin-walled and hollow objects much
+*fuller* than they are (its voxels are coarser than a 3 mm wall and each of its 16 pieces spans
+the hollow between the walls it covers: a frying pan's pieces fill the pan, 19 mm of shape over
+its true surface on average) and loses volume on others (a toy brick keeps a third of its
+material); finer V-HACD settings do not get there (docs/objects.md, measured). A shape the true
+mesh does not have is a label-honesty problem: a jaw that the analytic check on the true mesh
+lets through starts inside the simulated object. Every candidate decomposition is measured
+(:func:`shape_error`: the volume it adds outside the mesh and the volume of the mesh it misses,
+each per unit of half the surface area, i.e. a mean thickness) and the first one within
+:data:`MAX_SHAPE_ERROR` is kept, else the least wrong; open meshes (no inside to measure) keep
+V-HACD.
 """
 
 from __future__ import annotations
@@ -28,8 +42,9 @@ from simmees.assets.cache import cache_dir
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "CONVEX_RATIO", "PARAMS_KEY", "VHACD_PARAMS", "convex_pieces", "decomposition_path",
-    "run_vhacd",
+    "CONVEX_RATIO", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES", "PARAMS_KEY", "SURFACE_SIZES",
+    "VHACD_PARAMS", "convex_pieces", "decomposition_path", "run_vhacd", "shape_error",
+    "surface_pieces", "tight_pieces",
 ]
 
 CONVEX_RATIO = 0.99
@@ -49,10 +64,82 @@ VHACD_PARAMS: dict[str, float | int | bool | str] = {
     "minEdgeLength": 2,
     "findBestPlane": False,
 }
+#: cluster sizes (m) of the :func:`surface_pieces` tried in turn, coarse (fewer pieces) first
+SURFACE_SIZES = (0.03, 0.02, 0.015)
+#: the most pieces :func:`surface_pieces` makes (bounds the simulator's cost per object)
+MAX_SURFACE_PIECES = 160
+#: a decomposition whose :func:`shape_error` (added + missed, m) is within this is kept at once
+MAX_SHAPE_ERROR = 0.001
 #: part of every cache file name: changing the settings never reuses an old decomposition
-PARAMS_KEY = hashlib.sha256(
-    json.dumps(VHACD_PARAMS, sort_keys=True).encode()
+PARAMS_KEY = hashlib.sha256(json.dumps(
+    [VHACD_PARAMS, SURFACE_SIZES, MAX_SURFACE_PIECES, MAX_SHAPE_ERROR, "surface-1"],
+    sort_keys=True).encode()
 ).hexdigest()[:8]
+
+
+def _inside(pts: np.ndarray, pieces: list[trimesh.Trimesh]) -> np.ndarray:
+    """(N,) bool: which of ``pts`` (N, 3) lie in at least one convex piece (its face planes)."""
+    inside = np.zeros(len(pts), dtype=bool)
+    for p in pieces:
+        normals = np.asarray(p.face_normals)
+        offsets = np.einsum("ij,ij->i", normals, np.asarray(p.vertices)[p.faces[:, 0]])
+        sel = np.flatnonzero(~inside & np.all((pts >= p.bounds[0]) & (pts <= p.bounds[1]), axis=1))
+        if len(sel):
+            inside[sel[np.all(pts[sel] @ normals.T <= offsets[None, :] + 1e-9, axis=1)]] = True
+    return inside
+
+
+def shape_error(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh], n: int = 40_000,
+                seed: int = 0) -> tuple[float, float]:
+    """How far the union of convex ``pieces`` is from the closed ``mesh`` (same frame, metres):
+    (volume of the pieces outside the mesh, volume of the mesh outside every piece), each over
+    half the mesh's surface area — the mean thickness (m) the collision shape adds over the
+    true surface and the mean thickness it misses. Monte Carlo over ``n`` seeded points in the
+    bounding box of both; 0 for an exact decomposition, a frying pan whose pieces fill the pan
+    ~0.02 m added."""
+    lo = np.min([mesh.bounds[0], *(p.bounds[0] for p in pieces)], axis=0)
+    hi = np.max([mesh.bounds[1], *(p.bounds[1] for p in pieces)], axis=0)
+    pts = np.random.default_rng(seed).uniform(lo, hi, size=(n, 3))
+    in_mesh, in_pieces = mesh.contains(pts), _inside(pts, pieces)
+    per_point = float(np.prod(hi - lo)) / n / (0.5 * float(mesh.area))
+    return (float(np.sum(in_pieces & ~in_mesh)) * per_point,
+            float(np.sum(in_mesh & ~in_pieces)) * per_point)
+
+
+def surface_pieces(mesh: trimesh.Trimesh, size: float) -> list[trimesh.Trimesh]:
+    """Convex pieces of the closed ``mesh`` (metres, its frame) built from its surface.
+
+    The faces (subdivided to edges <= ``size`` / 2) are split into ~area / size² spatial
+    clusters (seeded k-means on their centroids; 8 to :data:`MAX_SURFACE_PIECES`); a piece is
+    the convex hull of one cluster's vertices and of each vertex's point halfway to the opposite
+    wall (a ray along the inward vertex normal to its first exit; a point that falls outside
+    the mesh is dropped). Every face lies in a piece and the pieces of the two sides of a wall or
+    solid meet in the middle, so they hold the whole material; what a piece adds outside the
+    mesh is its cluster's curvature (a few mm at ``size`` = 3 cm) and what it spans across a
+    concave gap narrower than ``size``."""
+    from scipy.cluster.vq import kmeans2
+
+    v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=size / 2,
+                                            max_iter=12)
+    normals = trimesh.Trimesh(v, f, process=False).vertex_normals
+    start = v - normals * 1e-5
+    hits, ray, _ = mesh.ray.intersects_location(start, -normals, multiple_hits=False)
+    depth = np.zeros(len(v))
+    depth[ray] = np.linalg.norm(hits - start[ray], axis=1)
+    mid = v - normals * (0.5 * depth)[:, None]
+    inner = (depth > 0) & mesh.contains(mid)
+    k = int(np.clip(np.ceil(float(mesh.area) / size**2), 8, MAX_SURFACE_PIECES))
+    _, label = kmeans2(v[f].mean(axis=1), k, minit="++", seed=0, iter=20)
+    pieces = []
+    for c in np.unique(label):
+        ids = np.unique(f[label == c])
+        try:
+            hull = trimesh.convex.convex_hull(np.vstack([v[ids], mid[ids[inner[ids]]]]))
+        except Exception:  # noqa: BLE001 - flat cluster: qhull refuses it
+            continue
+        if hull.volume > 0:
+            pieces.append(hull)
+    return pieces
 
 
 def _write_pieces(pieces: list[trimesh.Trimesh], path: Path) -> None:
@@ -117,10 +204,33 @@ def decomposition_path(asset: ObjectAsset) -> Path:
     if ratio > CONVEX_RATIO:
         pieces = [hull]
     else:
-        pieces = run_vhacd(mesh)
+        pieces = tight_pieces(mesh, asset.name)
     _write_pieces(pieces, path)
     log.debug("decomposed %s into %d pieces -> %s", asset.name, len(pieces), path)
     return path
+
+
+def tight_pieces(mesh: trimesh.Trimesh, name: str = "") -> list[trimesh.Trimesh]:
+    """The decomposition of a concave ``mesh``: for a closed mesh, the first of the
+    :func:`surface_pieces` (:data:`SURFACE_SIZES` in turn) and V-HACD within
+    :data:`MAX_SHAPE_ERROR`, else the one with the least :func:`shape_error`; V-HACD for an
+    open mesh."""
+    if not mesh.is_volume:
+        return run_vhacd(mesh)
+    best, best_err = None, float("inf")
+    makers = [lambda s=s: surface_pieces(mesh, s) for s in SURFACE_SIZES] + [
+        lambda: run_vhacd(mesh)]
+    for make in makers:
+        pieces = make()
+        if not pieces:
+            continue
+        err = sum(shape_error(mesh, pieces))
+        if err < best_err:
+            best, best_err = pieces, err
+        if best_err <= MAX_SHAPE_ERROR:
+            break
+    log.debug("%s: %d pieces, shape error %.1f mm", name, len(best), best_err * 1e3)
+    return best if best is not None else [mesh.convex_hull]
 
 
 def convex_pieces(asset: ObjectAsset) -> list[trimesh.Trimesh]:
