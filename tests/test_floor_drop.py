@@ -120,7 +120,10 @@ def test_faithful_config_and_default_hash():
     cfg = faithful_config(ablation_config())
     assert cfg.scene.mass_model == "authors" and cfg.scene.authors_density == 100.0
     d = cfg.dynamics
-    assert d.jaw_trial == "floor_drop" and d.jaw_mass_scale == 0.5 and not d.shake
+    # the jaws' 600 kg/m³ departs from the authors' 50 (Bullet does not hold such light
+    # objects; docs/reproduction.md); jaw_density=50 is their value
+    assert d.jaw_trial == "floor_drop" and d.jaw_mass_scale == 6.0 and not d.shake
+    assert faithful_config(ablation_config(), jaw_density=50.0).dynamics.jaw_mass_scale == 0.5
     assert (d.lift_height, d.min_lift, d.move_distance) == (0.30, 0.10, 0.0)
     assert cfg.scene.friction_range == (0.0, 1.0)        # the paper's own statement is kept
     base = ablation_config()

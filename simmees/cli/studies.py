@@ -82,8 +82,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="disagreeing candidates rerun at full fidelity per variant (default 30)")
     p.add_argument("--seed", type=int, default=0, help="seed of that sample")
     p.add_argument("--faithful", action="store_true",
-                   help="the paper-faithful configuration: the authors' densities, floor-drop "
-                   "grasp trial, no shake, their lift criteria (docs/reproduction.md)")
+                   help="the paper-faithful configuration: the authors' density (the jaws: "
+                   "600 kg/m³, not their 50), floor-drop grasp trial, no shake, their lift "
+                   "criteria (docs/reproduction.md)")
     p.add_argument("--generation-seed", type=int, default=None,
                    help="seed of the generated scenes (default the config's, 0)")
     p.add_argument("--doc", help="also splice the result into this markdown file "

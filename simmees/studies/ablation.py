@@ -41,8 +41,9 @@ from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PAPER_TABLE_II", "ablation_config", "faithful_config", "failure_breakdown",
-           "trial_outcomes", "jaw_start_overlap", "variant_labels", "check_findings", "splice_doc",
+__all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "ablation_config", "faithful_config",
+           "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "variant_labels",
+           "check_findings", "splice_doc",
            "false_positive_study", "run_ablation", "render_markdown", "AblationReport"]
 
 #: The paper's Table II (Fetch gripper, 1.5 cm cup; 500 Isaac Sim scenes), in percent:
@@ -91,19 +92,28 @@ def ablation_config(base: Config | None = None, scenes: int = 20) -> Config:
     return cfg
 
 
+#: kg/m³ of every object in the faithful parallel-jaw trials: the built-in library's median
+#: calibrated density (589 kg/m³, :mod:`simmees.assets.density`), not the authors' 50. A
+#: departure from their code because Bullet is not PhysX: at 50 kg/m³ the targets weigh a few
+#: grams against 80 g fingers closing with 60 N and pybullet's jaws squeeze them out or close
+#: through them (docs/reproduction.md, measured); PhysX holds them.
+FAITHFUL_JAW_DENSITY = 600.0
+
 #: the mass and friction bin edges of :func:`failure_breakdown` (kg; Coulomb mu)
 MASS_EDGES = (0.05, 0.2, 0.5)
 MU_EDGES = (0.2, 0.4, 0.7)
 
 
-def faithful_config(cfg: Config) -> Config:
+def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> Config:
     """``cfg`` (a copy) changed to follow the authors' released code where the paper is silent
     (``docs/reproduction.md``, "The paper-faithful configuration"; ``reference.md``):
 
-    * masses: one density for every object (``mass_model = "authors"``), 100 kg/m³; the
-      parallel-jaw trials scale every mass by 0.5 (their grasp scenes' 50 kg/m³; one scene set
-      serves both end effectors, since a uniform-density pile at rest stays at rest under any
-      density: :func:`simmees.generation.dynamics.floor_drop.scale_masses`);
+    * masses: one density for every object (``mass_model = "authors"``), 100 kg/m³ (their
+      suction scenes); the parallel-jaw trials scale every mass to ``jaw_density`` kg/m³ (one
+      scene set serves both end effectors, since a uniform-density pile at rest stays at rest
+      under any density: :func:`simmees.generation.dynamics.floor_drop.scale_masses`). Their
+      grasp scenes used 50 kg/m³; the default :data:`FAITHFUL_JAW_DENSITY` departs from it
+      because pybullet's jaws do not hold such light objects;
     * parallel jaws: no shake, and their trial: the gripper held still while the floor drops
       20 cm over 1 s, success = the target fell at most 10 cm (``jaw_trial = "floor_drop"``);
     * suction: lift to 30 cm, success = rose at least 10 cm, no sideways move.
@@ -115,7 +125,7 @@ def faithful_config(cfg: Config) -> Config:
     cfg.scene.authors_density = 100.0
     d = cfg.dynamics
     d.jaw_trial = "floor_drop"
-    d.jaw_mass_scale = 0.5
+    d.jaw_mass_scale = float(jaw_density) / cfg.scene.authors_density
     d.shake = False
     d.floor_drop_distance, d.floor_drop_duration, d.floor_fall_limit = 0.20, 1.0, 0.10
     d.lift_height, d.min_lift = 0.30, 0.10
