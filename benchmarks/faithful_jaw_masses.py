@@ -1,12 +1,15 @@
 """Why the paper-faithful Fetch trials fail here (docs/reproduction.md, "The faithful run").
 
-    python benchmarks/faithful_jaw_masses.py /tmp/faithful/f0/data
+    python benchmarks/faithful_jaw_masses.py /tmp/faithful/f0/data [densities]
+
+(``densities``: only the uniform-density floor-drop settings.)
 
 On a faithful ablation run's data (``simmees ablation --faithful``), the first 6 Sim-Grasp
 candidates (analytic passes) of scenes 1-10 are re-run:
 
-* with the floor-drop trial and the authors' uniform density scaled (``jaw_mass_scale`` 0.5,
-  2, 10, i.e. 50, 200, 1000 kg/m³);
+* with the floor-drop trial and the uniform density of the jaw trials set to 50 (the authors'),
+  200, 600 (the faithful study's, :data:`~simmees.studies.ablation.FAITHFUL_JAW_DENSITY`) and
+  1000 kg/m³ (``jaw_mass_scale`` = density / the run's 100 kg/m³);
 * with the default calibrated masses, once with the default lift + shake trial and once with
   the floor drop, each in clutter and with the target alone (``mode="single"``).
 
@@ -63,16 +66,18 @@ def run(data: Path, cfg, calibrated: bool, per_scene: int = 6) -> tuple[list, li
     return masses, mus, reasons
 
 
-def main(data: Path) -> None:
+def main(data: Path, only_densities: bool = False) -> None:
     faithful = faithful_config(ablation_config()).dynamics
     out = {}
     settings = [(f"floor drop, uniform {100 * s:g} kg/m³",
-                 dataclasses.replace(faithful, jaw_mass_scale=s), False) for s in (0.5, 2.0, 10.0)]
-    settings += [("lift + shake, calibrated", ablation_config().dynamics, True),
-                 ("floor drop, calibrated", dataclasses.replace(faithful, jaw_mass_scale=1.0),
-                  True)]
-    settings += [(f"{name}, single object", dataclasses.replace(cfg, mode="single"), cal)
-                 for name, cfg, cal in settings[-1:-3:-1]]
+                 dataclasses.replace(faithful, jaw_mass_scale=s), False)
+                for s in (0.5, 2.0, 6.0, 10.0)]
+    if not only_densities:
+        settings += [("lift + shake, calibrated", ablation_config().dynamics, True),
+                     ("floor drop, calibrated",
+                      dataclasses.replace(faithful, jaw_mass_scale=1.0), True)]
+        settings += [(f"{name}, single object", dataclasses.replace(cfg, mode="single"), cal)
+                     for name, cfg, cal in settings[-1:-3:-1]]
     for name, cfg, calibrated in settings:
         m, mu, r = run(data, cfg, calibrated)
         out[name] = {"reasons": dict(Counter(r)),
@@ -83,4 +88,4 @@ def main(data: Path) -> None:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), len(sys.argv) > 2 and sys.argv[2] == "densities")

@@ -7,14 +7,17 @@ import numpy as np
 import pytest
 from tiny_config import tiny_toml
 
+from simmees import stages
 from simmees.cli import main
 from simmees.config import load_config
+from simmees.datasets.format import read_scene, scene_filename
 from simmees.datasets.stats import DatasetStats, StageRow
 from simmees.studies.ablation import (
     PAPER_TABLE_II,
     ablation_config,
     check_findings,
     splice_doc,
+    trial_outcomes,
     variant_labels,
 )
 from simmees.studies.corner_cases import CASES, evaluate_cases, render_cases, verdict_table
@@ -98,3 +101,32 @@ def test_corner_cases_spider_rejects_dexnet_accepts(tmp_path):
     assert table.count("no seal") == len(CHEAP)
     paths = render_cases(results[:1], tmp_path, size=40)
     assert all(p.exists() and p.stat().st_size > 1000 for p in paths)
+
+
+@pytest.mark.slow
+def test_trial_outcomes_report_the_jaw_trials_masses(tmp_path):
+    """The per-bin breakdown bins a parallel-jaw trial by the mass it was simulated with (the
+    scene's mass times ``dynamics.jaw_mass_scale``, e.g. the faithful study's 6x), a suction
+    trial by the scene's mass."""
+    from simmees.generation.run.driver import generate
+
+    path = tmp_path / "c.toml"
+    path.write_text(tiny_toml(max_objects=4, frames=1))
+    cfg = ablation_config(load_config(path), scenes=1)
+    cfg.seed = 3
+    cfg.dynamics.jaw_mass_scale = 3.0
+    generate(cfg, tmp_path / "d", workers=1, progress=False)
+    data = tmp_path / "d"
+    rec = read_scene(data / "scenes" / scene_filename(0), frames=False)
+    masses = dict(zip(np.asarray(rec.instances["instance_id"]).tolist(),
+                      np.asarray(rec.instances["mass"], float).tolist(), strict=True))
+    seen = 0
+    for ee, scale in (("fetch", 3.0), ("suction_15mm", 1.0)):
+        er = rec.end_effectors[ee]
+        ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & \
+            (er.stages["dynamics"] >= 0)
+        m, _, _ = trial_outcomes(data, ee, "Sim-Grasp" if ee == "fetch" else "Sim-Suction")
+        ids = np.asarray(er.candidates["instance_ids"])[ran]
+        np.testing.assert_allclose(m, [masses[int(i)] * scale for i in ids])
+        seen += len(ids)
+    assert seen > 0

@@ -183,9 +183,10 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(mass, mu, reason) of every trial of ``method``'s row for ``ee`` (clutter trials on
     candidates that passed the method's analytic stages; ``...-SingleObjectDynamics``: the
-    single-object trials on the same candidates)."""
+    single-object trials on the same candidates). ``mass`` is the target's mass in the trial
+    (kg): a parallel-jaw trial's is the scene's times ``dynamics.jaw_mass_scale``."""
     data = Path(data)
-    man, _ = _load(data)
+    man, cfg = _load(data)
     single = method.endswith("SingleObjectDynamics")
     masses, mus, reasons = [], [], []
     for sid in range(int(man["num_scenes"])):
@@ -209,7 +210,8 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
         inst = rec.instances
         row = {int(i): k for k, i in enumerate(np.asarray(inst["instance_id"]))}
         k = np.array([row[int(i)] for i in ids])
-        masses.append(np.asarray(inst["mass"], float)[k])
+        scale = 1.0 if er.kind == "suction" else float(cfg.dynamics.jaw_mass_scale)
+        masses.append(np.asarray(inst["mass"], float)[k] * scale)
         mus.append(np.asarray(inst["friction"], float)[k])
         reasons.append(np.asarray(group["reason"]).astype(str)[ran])
     if not masses:
