@@ -17,6 +17,7 @@ from simmees.studies.ablation import (
     ablation_config,
     check_findings,
     splice_doc,
+    target_contacts,
     trial_outcomes,
     variant_labels,
 )
@@ -103,30 +104,53 @@ def test_corner_cases_spider_rejects_dexnet_accepts(tmp_path):
     assert all(p.exists() and p.stat().st_size > 1000 for p in paths)
 
 
-@pytest.mark.slow
-def test_trial_outcomes_report_the_jaw_trials_masses(tmp_path):
-    """The per-bin breakdown bins a parallel-jaw trial by the mass it was simulated with (the
-    scene's mass times ``dynamics.jaw_mass_scale``, e.g. the faithful study's 6x), a suction
-    trial by the scene's mass."""
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """One generated study scene (ablations on, 4 objects) with jaw_mass_scale = 3."""
     from simmees.generation.run.driver import generate
 
-    path = tmp_path / "c.toml"
+    tmp = tmp_path_factory.mktemp("tiny_run")
+    path = tmp / "c.toml"
     path.write_text(tiny_toml(max_objects=4, frames=1))
     cfg = ablation_config(load_config(path), scenes=1)
     cfg.seed = 3
     cfg.dynamics.jaw_mass_scale = 3.0
-    generate(cfg, tmp_path / "d", workers=1, progress=False)
-    data = tmp_path / "d"
-    rec = read_scene(data / "scenes" / scene_filename(0), frames=False)
+    generate(cfg, tmp / "d", workers=1, progress=False)
+    return tmp / "d"
+
+
+def _ran(er, both: bool = False):
+    ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & (er.stages["dynamics"] >= 0)
+    return ran & (er.stages["dynamics_single"] >= 0) if both else ran
+
+
+@pytest.mark.slow
+def test_trial_outcomes_report_the_jaw_trials_masses(tiny_run):
+    """The per-bin breakdown bins a parallel-jaw trial by the mass it was simulated with (the
+    scene's mass times ``dynamics.jaw_mass_scale``, e.g. the faithful study's 6x), a suction
+    trial by the scene's mass."""
+    rec = read_scene(tiny_run / "scenes" / scene_filename(0), frames=False)
     masses = dict(zip(np.asarray(rec.instances["instance_id"]).tolist(),
                       np.asarray(rec.instances["mass"], float).tolist(), strict=True))
     seen = 0
     for ee, scale in (("fetch", 3.0), ("suction_15mm", 1.0)):
         er = rec.end_effectors[ee]
-        ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & \
-            (er.stages["dynamics"] >= 0)
-        m, _, _ = trial_outcomes(data, ee, "Sim-Grasp" if ee == "fetch" else "Sim-Suction")
-        ids = np.asarray(er.candidates["instance_ids"])[ran]
+        m, _, _ = trial_outcomes(tiny_run, ee, "Sim-Grasp" if ee == "fetch" else "Sim-Suction")
+        ids = np.asarray(er.candidates["instance_ids"])[_ran(er)]
         np.testing.assert_allclose(m, [masses[int(i)] * scale for i in ids])
         seen += len(ids)
     assert seen > 0
+
+
+@pytest.mark.slow
+def test_target_contacts_count_every_trial_once(tiny_run):
+    """Every trial where both modes ran is counted once, alone or touching, with its clutter
+    and single-object verdicts; a target touching nothing but the ground is "alone"."""
+    rec = read_scene(tiny_run / "scenes" / scene_filename(0), frames=False)
+    for ee in ("fetch", "suction_15mm"):
+        er = rec.end_effectors[ee]
+        ran = _ran(er, both=True)
+        got = target_contacts(tiny_run, ee)
+        assert sum(r["trials"] for r in got.values()) == int(ran.sum())
+        for mode, stage in (("clutter", "dynamics"), ("single", "dynamics_single")):
+            assert sum(r[mode] for r in got.values()) == int((er.stages[stage][ran] == 1).sum())

@@ -42,8 +42,8 @@ from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
 log = logging.getLogger(__name__)
 
 __all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "ablation_config", "faithful_config",
-           "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "variant_labels",
-           "check_findings", "splice_doc",
+           "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "target_contacts",
+           "variant_labels", "check_findings", "splice_doc",
            "false_positive_study", "run_ablation", "render_markdown", "AblationReport"]
 
 #: The paper's Table II (Fetch gripper, 1.5 cm cup; 500 Isaac Sim scenes), in percent:
@@ -269,6 +269,54 @@ def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str
     return {k: dict(v.most_common()) for k, v in out.items()}
 
 
+def target_contacts(data: str | Path, ee: str) -> dict[str, dict[str, int]]:
+    """The clutter and single-object trials of ``ee`` (its method's analytic passes where both
+    ran) by whether the target, in the settled pile, touches another object (a contact point
+    within 1 mm; the ground does not count): ``{"alone" | "touching": {"trials": n,
+    "clutter": successes, "single": successes}}``. Clutter can only change a trial through
+    the objects the target touches or that the gripper meets."""
+    import pybullet as pb
+
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.scene import Scene
+    from simmees.generation.scene.world import build_world
+
+    data = Path(data)
+    man, cfg = _load(data)
+    library = load_library(cfg.library)
+    out = {k: {"trials": 0, "clutter": 0, "single": 0} for k in ("alone", "touching")}
+    client, _ = connect()
+    try:
+        for sid in range(int(man["num_scenes"])):
+            path = data / "scenes" / scene_filename(sid)
+            if not path.exists():
+                continue
+            rec = read_scene(path, frames=False)
+            er = rec.end_effectors.get(ee)
+            if er is None:
+                continue
+            ran = np.flatnonzero(stages.passed(er.stages, stages.analytic_stages(er.kind))
+                                 & (er.stages["dynamics"] >= 0)
+                                 & (er.stages["dynamics_single"] >= 0))
+            if not len(ran):
+                continue
+            pb.resetSimulation(physicsClientId=client)
+            world = build_world(client, Scene.from_record(rec), library)
+            pb.performCollisionDetection(physicsClientId=client)
+            ids = np.asarray(er.candidates["instance_ids"])
+            for i in ran:
+                b = world.bodies[int(ids[i])]
+                touching = any(c[2] not in (b, world.ground) and c[8] < 0.001 for c in
+                               pb.getContactPoints(bodyA=b, physicsClientId=client))
+                row = out["touching" if touching else "alone"]
+                row["trials"] += 1
+                row["clutter"] += int(er.stages["dynamics"][i] == 1)
+                row["single"] += int(er.stages["dynamics_single"][i] == 1)
+    finally:
+        disconnect(client)
+    return out
+
+
 def variant_labels(kind: str, st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Per-candidate final label (bool) of the method and of each ablation variant, from the
     stored stages: the variant swaps exactly one stage (module docstring of stats.py)."""
@@ -460,6 +508,8 @@ class AblationReport:
     faithful: bool = False
     #: :func:`jaw_start_overlap` of the Fetch's Sim-Grasp trials
     overlap: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: end effector -> :func:`target_contacts`
+    contacts: dict[str, dict[str, dict[str, int]]] = field(default_factory=dict)
 
 
 def _table_rows(stats: DatasetStats) -> list[dict[str, Any]]:
@@ -514,7 +564,8 @@ def run_ablation(out: str | Path, scenes: int = 20, cfg: Config | None = None,
         command=command, faithful=faithful,
         bins={f"{ee}/{m}": failure_breakdown(*trial_outcomes(data, ee, m))
               for ee, m in ROWS if not m.endswith(("DexNetModel", "Simplified-Gripper"))},
-        overlap=jaw_start_overlap(data, "fetch"))
+        overlap=jaw_start_overlap(data, "fetch"),
+        contacts={ee: target_contacts(data, ee) for ee in ("fetch", "suction_15mm")})
     (out / "ablation.json").write_text(json.dumps(dataclasses.asdict(report), indent=1))
     (out / "reproduction.md").write_text(render_markdown(report))
     log.info("wrote %s and %s", out / "ablation.json", out / "reproduction.md")
@@ -615,11 +666,22 @@ def render_markdown(report: AblationReport) -> str:
         lines += ["", "### Fetch trials by where they start", "",
                   "Each Sim-Grasp trial, by whether a finger at the grasp pose with the jaws "
                   "open already penetrates (> 1 mm) the target's collision shape (its convex "
-                  "decomposition, fuller than the true mesh the analytic check passed):", "",
+                  "pieces; the analytic check passed the true mesh):", "",
                   "| start | trials | outcomes |", "|---|---|---|"]
         for k, d in report.overlap.items():
             lines.append(f"| {k} | {sum(d.values())} | "
                          f"{', '.join(f'{r} {n}' for r, n in d.items()) or 'none'} |")
+    if report.contacts:
+        lines += ["", "### Trials by whether the target touches another object", "",
+                  "The method's trials where both the clutter and the single-object trial ran, "
+                  "by whether the target touches another object in the settled pile (within "
+                  "1 mm; the ground does not count): success share in clutter and alone.", "",
+                  "| end effector | target | trials | clutter success | single success |",
+                  "|---|---|---|---|---|"]
+        for ee, table in report.contacts.items():
+            for k, r in table.items():
+                lines.append(f"| {ee} | {k} | {r['trials']} | {_frac(r['clutter'], r['trials'])}"
+                             f" | {_frac(r['single'], r['trials'])} |")
     if report.bins:
         lines += ["", "### Trial outcomes per target mass and friction bin", "",
                   "Per row, the trials run (the row's analytic passes) by the target's mass and "
