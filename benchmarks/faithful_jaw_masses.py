@@ -2,7 +2,7 @@
 
     python benchmarks/faithful_jaw_masses.py /tmp/faithful/f0/data [densities]
 
-(``densities``: only the uniform-density floor-drop settings.)
+(``densities``: only the uniform-density floor-drop settings and the slow-closing one.)
 
 On a faithful ablation run's data (``simmees ablation --faithful``), the first 6 Sim-Grasp
 candidates (analytic passes) of scenes 1-10 are re-run:
@@ -10,6 +10,8 @@ candidates (analytic passes) of scenes 1-10 are re-run:
 * with the floor-drop trial and the uniform density of the jaw trials set to 50 (the authors'),
   200, 600 (the faithful study's, :data:`~simmees.studies.ablation.FAITHFUL_JAW_DENSITY`) and
   1000 kg/m³ (``jaw_mass_scale`` = density / the run's 100 kg/m³);
+* at 600 kg/m³ with the fingers closing at 0.02 m/s instead of ``FINGER_SPEED`` (0.1 m/s): a
+  measurement only, the module constants are patched for that setting;
 * with the default calibrated masses, once with the default lift + shake trial and once with
   the floor drop, each in clutter and with the target alone (``mode="single"``).
 
@@ -18,6 +20,7 @@ Logs the reason counts per setting and the per-bin breakdown of the calibrated r
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -36,6 +39,24 @@ from simmees.generation.scene.world import object_mass
 from simmees.studies.ablation import ablation_config, failure_breakdown, faithful_config
 
 log = logging.getLogger("faithful_jaw_masses")
+
+
+@contextlib.contextmanager
+def finger_speed(speed: float | None):
+    """The jaws close at ``speed`` (m/s per finger) inside the block (None: unchanged)."""
+    from simmees.generation.dynamics import gripper_body, scripts
+
+    if speed is None:
+        yield
+        return
+    old = gripper_body.FINGER_SPEED, gripper_body.GripperBody.close.__defaults__
+    gripper_body.FINGER_SPEED = scripts.FINGER_SPEED = speed
+    gripper_body.GripperBody.close.__defaults__ = (speed,)
+    try:
+        yield
+    finally:
+        gripper_body.FINGER_SPEED = scripts.FINGER_SPEED = old[0]
+        gripper_body.GripperBody.close.__defaults__ = old[1]
 
 
 def run(data: Path, cfg, calibrated: bool, per_scene: int = 6) -> tuple[list, list, list]:
@@ -60,7 +81,7 @@ def run(data: Path, cfg, calibrated: bool, per_scene: int = 6) -> tuple[list, li
                             depths=c["depths"][ok], target_ids=c["instance_ids"][ok], config=cfg)
         for i, why in zip(c["instance_ids"][ok], r.reason, strict=True):
             inst = scene.instance(int(i))
-            masses.append(inst.mass)
+            masses.append(inst.mass * cfg.jaw_mass_scale)   # the mass the jaws met
             mus.append(inst.friction)
             reasons.append(str(why))
     return masses, mus, reasons
@@ -70,16 +91,19 @@ def main(data: Path, only_densities: bool = False) -> None:
     faithful = faithful_config(ablation_config()).dynamics
     out = {}
     settings = [(f"floor drop, uniform {100 * s:g} kg/m³",
-                 dataclasses.replace(faithful, jaw_mass_scale=s), False)
+                 dataclasses.replace(faithful, jaw_mass_scale=s), False, None)
                 for s in (0.5, 2.0, 6.0, 10.0)]
+    settings.append(("floor drop, uniform 600 kg/m³, fingers at 0.02 m/s",
+                     dataclasses.replace(faithful, jaw_mass_scale=6.0), False, 0.02))
     if not only_densities:
-        settings += [("lift + shake, calibrated", ablation_config().dynamics, True),
+        settings += [("lift + shake, calibrated", ablation_config().dynamics, True, None),
                      ("floor drop, calibrated",
-                      dataclasses.replace(faithful, jaw_mass_scale=1.0), True)]
-        settings += [(f"{name}, single object", dataclasses.replace(cfg, mode="single"), cal)
-                     for name, cfg, cal in settings[-1:-3:-1]]
-    for name, cfg, calibrated in settings:
-        m, mu, r = run(data, cfg, calibrated)
+                      dataclasses.replace(faithful, jaw_mass_scale=1.0), True, None)]
+        settings += [(f"{name}, single object", dataclasses.replace(cfg, mode="single"), cal,
+                      None) for name, cfg, cal, _ in settings[-1:-3:-1]]
+    for name, cfg, calibrated, speed in settings:
+        with finger_speed(speed):
+            m, mu, r = run(data, cfg, calibrated)
         out[name] = {"reasons": dict(Counter(r)),
                      "bins": failure_breakdown(np.array(m), np.array(mu), np.array(r))}
         log.info("%s: %s", name, out[name]["reasons"])
