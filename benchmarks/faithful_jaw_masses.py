@@ -12,6 +12,8 @@ candidates (analytic passes) of scenes 1-10 are re-run:
   1000 kg/m³ (``jaw_mass_scale`` = density / the run's 100 kg/m³);
 * at 600 kg/m³ with the fingers closing at 0.02 m/s instead of ``FINGER_SPEED`` (0.1 m/s): a
   measurement only, the module constants are patched for that setting;
+* at 600 kg/m³ with every object's mu replaced by (mu + 1) / 2 (PhysX's default friction
+  combine, the average, against the fingers' mu = 1; Bullet multiplies);
 * with the default calibrated masses, once with the default lift + shake trial and once with
   the floor drop, each in clutter and with the target alone (``mode="single"``).
 
@@ -59,8 +61,11 @@ def finger_speed(speed: float | None):
         gripper_body.GripperBody.close.__defaults__ = old[1]
 
 
-def run(data: Path, cfg, calibrated: bool, per_scene: int = 6) -> tuple[list, list, list]:
-    """(masses, mus, reasons) of the re-run trials."""
+def run(data: Path, cfg, calibrated: bool, per_scene: int = 6, averaged_mu: bool = False
+        ) -> tuple[list, list, list]:
+    """(masses, mus, reasons) of the re-run trials. ``averaged_mu``: every object's mu becomes
+    (mu + 1) / 2, what PhysX's default friction combine (the average) gives against the
+    fingers' mu = 1, where Bullet multiplies (mu x 1); object-object contacts change too."""
     lib = load_library("builtin")
     masses, mus, reasons = [], [], []
     for sid in range(1, 11):
@@ -77,12 +82,15 @@ def run(data: Path, cfg, calibrated: bool, per_scene: int = 6) -> tuple[list, li
         if calibrated:                   # the default mass model on the same settled poses
             for inst in scene.instances:
                 inst.mass = object_mass(lib[inst.object_id], inst.scale, "calibrated")
+        if averaged_mu:
+            for inst in scene.instances:
+                inst.friction = (inst.friction + 1.0) / 2.0
         r = simulate_grasps(scene, lib, "fetch", c["poses"][ok], widths=c["widths"][ok],
                             depths=c["depths"][ok], target_ids=c["instance_ids"][ok], config=cfg)
         for i, why in zip(c["instance_ids"][ok], r.reason, strict=True):
             inst = scene.instance(int(i))
             masses.append(inst.mass * cfg.jaw_mass_scale)   # the mass the jaws met
-            mus.append(inst.friction)
+            mus.append((2 * inst.friction - 1) if averaged_mu else inst.friction)
             reasons.append(str(why))
     return masses, mus, reasons
 
@@ -95,6 +103,8 @@ def main(data: Path, only_densities: bool = False) -> None:
                 for s in (0.5, 2.0, 6.0, 10.0)]
     settings.append(("floor drop, uniform 600 kg/m³, fingers at 0.02 m/s",
                      dataclasses.replace(faithful, jaw_mass_scale=6.0), False, 0.02))
+    settings.append(("floor drop, uniform 600 kg/m³, mu averaged with the fingers'",
+                     dataclasses.replace(faithful, jaw_mass_scale=6.0), False, "avg"))
     if not only_densities:
         settings += [("lift + shake, calibrated", ablation_config().dynamics, True, None),
                      ("floor drop, calibrated",
@@ -102,8 +112,8 @@ def main(data: Path, only_densities: bool = False) -> None:
         settings += [(f"{name}, single object", dataclasses.replace(cfg, mode="single"), cal,
                       None) for name, cfg, cal, _ in settings[-1:-3:-1]]
     for name, cfg, calibrated, speed in settings:
-        with finger_speed(speed):
-            m, mu, r = run(data, cfg, calibrated)
+        with finger_speed(speed if isinstance(speed, float) else None):
+            m, mu, r = run(data, cfg, calibrated, averaged_mu=speed == "avg")
         out[name] = {"reasons": dict(Counter(r)),
                      "bins": failure_breakdown(np.array(m), np.array(mu), np.array(r))}
         log.info("%s: %s", name, out[name]["reasons"])
