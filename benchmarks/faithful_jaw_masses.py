@@ -2,7 +2,9 @@
 
     python benchmarks/faithful_jaw_masses.py /tmp/faithful/f0/data [densities]
 
-(``densities``: only the uniform-density floor-drop settings and the slow-closing one.)
+(``densities``: only the uniform-density floor-drop settings, the slow-closing and the
+averaged-friction ones; ``causes``: only 50 kg/m³, slow closing and averaged friction, beside
+the run's own verdicts on the same candidates.)
 
 On a faithful ablation run's data (``simmees ablation --faithful``), the first 6 Sim-Grasp
 candidates (analytic passes) of scenes 1-10 are re-run:
@@ -95,7 +97,20 @@ def run(data: Path, cfg, calibrated: bool, per_scene: int = 6, averaged_mu: bool
     return masses, mus, reasons
 
 
-def main(data: Path, only_densities: bool = False) -> None:
+def stored(data: Path, per_scene: int = 6) -> list[str]:
+    """The run's own clutter verdicts on the candidates :func:`run` re-runs."""
+    reasons = []
+    for sid in range(1, 11):
+        path = data / "scenes" / scene_filename(sid)
+        if not path.exists():
+            continue
+        er = read_scene(path, frames=False).end_effectors["fetch"]
+        ok = np.flatnonzero(stages.passed(er.stages, stages.analytic_stages(er.kind)))[:per_scene]
+        reasons += np.asarray(er.dynamics["reason"]).astype(str)[ok].tolist()
+    return reasons
+
+
+def main(data: Path, only_densities: bool = False, causes: bool = False) -> None:
     faithful = faithful_config(ablation_config()).dynamics
     out = {}
     settings = [(f"floor drop, uniform {100 * s:g} kg/m³",
@@ -105,7 +120,10 @@ def main(data: Path, only_densities: bool = False) -> None:
                      dataclasses.replace(faithful, jaw_mass_scale=6.0), False, 0.02))
     settings.append(("floor drop, uniform 600 kg/m³, mu averaged with the fingers'",
                      dataclasses.replace(faithful, jaw_mass_scale=6.0), False, "avg"))
-    if not only_densities:
+    if causes:
+        log.info("the run's own verdicts: %s", dict(Counter(stored(data))))
+        settings = [x for x in settings if "50 kg" in x[0] or "600 kg/m³," in x[0]]
+    elif not only_densities:
         settings += [("lift + shake, calibrated", ablation_config().dynamics, True, None),
                      ("floor drop, calibrated",
                       dataclasses.replace(faithful, jaw_mass_scale=1.0), True, None)]
@@ -122,4 +140,5 @@ def main(data: Path, only_densities: bool = False) -> None:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    main(Path(sys.argv[1]), len(sys.argv) > 2 and sys.argv[2] == "densities")
+    mode = sys.argv[2] if len(sys.argv) > 2 else ""
+    main(Path(sys.argv[1]), mode == "densities", mode == "causes")
