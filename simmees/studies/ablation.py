@@ -219,6 +219,27 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
     return np.concatenate(masses), np.concatenate(mus), np.concatenate(reasons)
 
 
+def _method_trials(data: Path, n: int, ee: str, single_too: bool = False
+                   ) -> Iterator[tuple[Any, Any, np.ndarray]]:
+    """(scene record, ``ee``'s record, indices of the trials run on the method's analytic
+    passes; ``single_too``: where the single-object trial ran as well) of every scene file
+    holding such trials."""
+    for sid in range(n):
+        path = data / "scenes" / scene_filename(sid)
+        if not path.exists():
+            continue
+        rec = read_scene(path, frames=False)
+        er = rec.end_effectors.get(ee)
+        if er is None:
+            continue
+        ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & \
+            (er.stages["dynamics"] >= 0)
+        if single_too:
+            ran &= er.stages["dynamics_single"] >= 0
+        if ran.any():
+            yield rec, er, np.flatnonzero(ran)
+
+
 def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str, int]]:
     """Where the jaw trials start: per trial of the ``Sim-Grasp`` row (clutter trials on the
     method's analytic passes), whether a finger at the grasp pose with the jaws open already
@@ -238,17 +259,8 @@ def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str
     out: dict[str, Counter[str]] = {"overlap": Counter(), "clear": Counter()}
     client, _ = connect()
     try:
-        for sid in range(int(man["num_scenes"])):
-            path = data / "scenes" / scene_filename(sid)
-            if not path.exists():
-                continue
-            rec = read_scene(path, frames=False)
-            er = rec.end_effectors.get(ee)
-            if er is None or er.kind == "suction":
-                continue
-            ran = np.flatnonzero(stages.passed(er.stages, stages.analytic_stages(er.kind))
-                                 & (er.stages["dynamics"] >= 0))
-            if not len(ran):
+        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee):
+            if er.kind == "suction":
                 continue
             world = build_world(client, Scene.from_record(rec), library)
             g = GripperBody(client, ee)
@@ -287,19 +299,7 @@ def target_contacts(data: str | Path, ee: str) -> dict[str, dict[str, int]]:
     out = {k: {"trials": 0, "clutter": 0, "single": 0} for k in ("alone", "touching")}
     client, _ = connect()
     try:
-        for sid in range(int(man["num_scenes"])):
-            path = data / "scenes" / scene_filename(sid)
-            if not path.exists():
-                continue
-            rec = read_scene(path, frames=False)
-            er = rec.end_effectors.get(ee)
-            if er is None:
-                continue
-            ran = np.flatnonzero(stages.passed(er.stages, stages.analytic_stages(er.kind))
-                                 & (er.stages["dynamics"] >= 0)
-                                 & (er.stages["dynamics_single"] >= 0))
-            if not len(ran):
-                continue
+        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee, single_too=True):
             pb.resetSimulation(physicsClientId=client)
             world = build_world(client, Scene.from_record(rec), library)
             pb.performCollisionDetection(physicsClientId=client)
