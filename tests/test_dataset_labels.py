@@ -28,6 +28,22 @@ def root(tiny_dataset):
     return tiny_dataset
 
 
+@pytest.fixture(scope="module")
+def labelled_root(tmp_path_factory):
+    """The tiny dataset drawn with seed 3: its robotiq positives are seen by the frames (the
+    shared seed-0 one has 4 positives, none in view, since the collision shapes changed)."""
+    from tiny_config import tiny_toml
+
+    from simmees.cli import main
+
+    base = tmp_path_factory.mktemp("labelled")
+    cfg = base / "tiny.toml"
+    cfg.write_text(tiny_toml().replace('preset = "demo"', 'preset = "demo"\nseed = 3'))
+    assert main(["-q", "generate", "--config", str(cfg), "--out", str(base / "data"),
+                 "--scenes", "3", "--workers", "1"]) == 0
+    return base / "data"
+
+
 def _rec(root, meta):
     return read_scene(root / "scenes" / scene_filename(meta["scene_id"]))
 
@@ -198,7 +214,8 @@ def test_dense_labels_follow_the_nearest_candidate(root, name):
     assert reference > 0 and labelled >= 0.9 * reference
 
 
-def test_jaw_classes_decode_to_the_best_grasp_in_the_camera_frame(root):
+def test_jaw_classes_decode_to_the_best_grasp_in_the_camera_frame(labelled_root):
+    root = labelled_root
     cfg = DenseLabels(radius=0.02)
     for transforms in (None, RandomSE3Vertical()):
         ds = SimGraspDataset(root, end_effector="robotiq_2f140", num_points=2000,

@@ -169,7 +169,8 @@ def test_streamed_scene_equals_one_shot(tmp_path, builtin_library):
     record (frames included), bit for bit but the timings."""
     from simmees.generation.run.pipeline import process_scene
 
-    cfg = Config(seed=3)
+    # seed 5: a scene with trials under the surface collision shapes (seed 3's piles changed)
+    cfg = Config(seed=5)
     cfg.end_effectors = ["fetch", "suction_15mm"]
     cfg.scene.max_objects = 2
     cfg.frames.frames_per_scene = 2
