@@ -41,8 +41,9 @@ from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PAPER_TABLE_II", "ablation_config", "faithful_config", "failure_breakdown",
-           "trial_outcomes", "jaw_start_overlap", "variant_labels", "check_findings", "splice_doc",
+__all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "ablation_config", "faithful_config",
+           "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "target_contacts",
+           "variant_labels", "check_findings", "splice_doc",
            "false_positive_study", "run_ablation", "render_markdown", "AblationReport"]
 
 #: The paper's Table II (Fetch gripper, 1.5 cm cup; 500 Isaac Sim scenes), in percent:
@@ -91,19 +92,28 @@ def ablation_config(base: Config | None = None, scenes: int = 20) -> Config:
     return cfg
 
 
+#: kg/m³ of every object in the faithful parallel-jaw trials: the built-in library's median
+#: calibrated density (589 kg/m³, :mod:`simmees.assets.density`), not the authors' 50. A
+#: departure from their code because Bullet is not PhysX: at 50 kg/m³ the targets weigh a few
+#: grams against 80 g fingers closing with 60 N and pybullet's jaws squeeze them out or close
+#: through them (docs/reproduction.md, measured); PhysX holds them.
+FAITHFUL_JAW_DENSITY = 600.0
+
 #: the mass and friction bin edges of :func:`failure_breakdown` (kg; Coulomb mu)
 MASS_EDGES = (0.05, 0.2, 0.5)
 MU_EDGES = (0.2, 0.4, 0.7)
 
 
-def faithful_config(cfg: Config) -> Config:
+def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> Config:
     """``cfg`` (a copy) changed to follow the authors' released code where the paper is silent
     (``docs/reproduction.md``, "The paper-faithful configuration"; ``reference.md``):
 
-    * masses: one density for every object (``mass_model = "authors"``), 100 kg/m³; the
-      parallel-jaw trials scale every mass by 0.5 (their grasp scenes' 50 kg/m³; one scene set
-      serves both end effectors, since a uniform-density pile at rest stays at rest under any
-      density: :func:`simmees.generation.dynamics.floor_drop.scale_masses`);
+    * masses: one density for every object (``mass_model = "authors"``), 100 kg/m³ (their
+      suction scenes); the parallel-jaw trials scale every mass to ``jaw_density`` kg/m³ (one
+      scene set serves both end effectors, since a uniform-density pile at rest stays at rest
+      under any density: :func:`simmees.generation.dynamics.floor_drop.scale_masses`). Their
+      grasp scenes used 50 kg/m³; the default :data:`FAITHFUL_JAW_DENSITY` departs from it
+      because pybullet's jaws do not hold such light objects;
     * parallel jaws: no shake, and their trial: the gripper held still while the floor drops
       20 cm over 1 s, success = the target fell at most 10 cm (``jaw_trial = "floor_drop"``);
     * suction: lift to 30 cm, success = rose at least 10 cm, no sideways move.
@@ -115,7 +125,7 @@ def faithful_config(cfg: Config) -> Config:
     cfg.scene.authors_density = 100.0
     d = cfg.dynamics
     d.jaw_trial = "floor_drop"
-    d.jaw_mass_scale = 0.5
+    d.jaw_mass_scale = float(jaw_density) / cfg.scene.authors_density
     d.shake = False
     d.floor_drop_distance, d.floor_drop_duration, d.floor_fall_limit = 0.20, 1.0, 0.10
     d.lift_height, d.min_lift = 0.30, 0.10
@@ -173,9 +183,10 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(mass, mu, reason) of every trial of ``method``'s row for ``ee`` (clutter trials on
     candidates that passed the method's analytic stages; ``...-SingleObjectDynamics``: the
-    single-object trials on the same candidates)."""
+    single-object trials on the same candidates). ``mass`` is the target's mass in the trial
+    (kg): a parallel-jaw trial's is the scene's times ``dynamics.jaw_mass_scale``."""
     data = Path(data)
-    man, _ = _load(data)
+    man, cfg = _load(data)
     single = method.endswith("SingleObjectDynamics")
     masses, mus, reasons = [], [], []
     for sid in range(int(man["num_scenes"])):
@@ -199,12 +210,34 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
         inst = rec.instances
         row = {int(i): k for k, i in enumerate(np.asarray(inst["instance_id"]))}
         k = np.array([row[int(i)] for i in ids])
-        masses.append(np.asarray(inst["mass"], float)[k])
+        scale = 1.0 if er.kind == "suction" else float(cfg.dynamics.jaw_mass_scale)
+        masses.append(np.asarray(inst["mass"], float)[k] * scale)
         mus.append(np.asarray(inst["friction"], float)[k])
         reasons.append(np.asarray(group["reason"]).astype(str)[ran])
     if not masses:
         return np.zeros(0), np.zeros(0), np.zeros(0, dtype="<U10")
     return np.concatenate(masses), np.concatenate(mus), np.concatenate(reasons)
+
+
+def _method_trials(data: Path, n: int, ee: str, single_too: bool = False
+                   ) -> Iterator[tuple[Any, Any, np.ndarray]]:
+    """(scene record, ``ee``'s record, indices of the trials run on the method's analytic
+    passes; ``single_too``: where the single-object trial ran as well) of every scene file
+    holding such trials."""
+    for sid in range(n):
+        path = data / "scenes" / scene_filename(sid)
+        if not path.exists():
+            continue
+        rec = read_scene(path, frames=False)
+        er = rec.end_effectors.get(ee)
+        if er is None:
+            continue
+        ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & \
+            (er.stages["dynamics"] >= 0)
+        if single_too:
+            ran &= er.stages["dynamics_single"] >= 0
+        if ran.any():
+            yield rec, er, np.flatnonzero(ran)
 
 
 def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str, int]]:
@@ -226,17 +259,8 @@ def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str
     out: dict[str, Counter[str]] = {"overlap": Counter(), "clear": Counter()}
     client, _ = connect()
     try:
-        for sid in range(int(man["num_scenes"])):
-            path = data / "scenes" / scene_filename(sid)
-            if not path.exists():
-                continue
-            rec = read_scene(path, frames=False)
-            er = rec.end_effectors.get(ee)
-            if er is None or er.kind == "suction":
-                continue
-            ran = np.flatnonzero(stages.passed(er.stages, stages.analytic_stages(er.kind))
-                                 & (er.stages["dynamics"] >= 0))
-            if not len(ran):
+        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee):
+            if er.kind == "suction":
                 continue
             world = build_world(client, Scene.from_record(rec), library)
             g = GripperBody(client, ee)
@@ -255,6 +279,42 @@ def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str
     finally:
         disconnect(client)
     return {k: dict(v.most_common()) for k, v in out.items()}
+
+
+def target_contacts(data: str | Path, ee: str) -> dict[str, dict[str, int]]:
+    """The clutter and single-object trials of ``ee`` (its method's analytic passes where both
+    ran) by whether the target, in the settled pile, touches another object (a contact point
+    within 1 mm; the ground does not count): ``{"alone" | "touching": {"trials": n,
+    "clutter": successes, "single": successes}}``. Clutter can only change a trial through
+    the objects the target touches or that the gripper meets."""
+    import pybullet as pb
+
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.scene import Scene
+    from simmees.generation.scene.world import build_world
+
+    data = Path(data)
+    man, cfg = _load(data)
+    library = load_library(cfg.library)
+    out = {k: {"trials": 0, "clutter": 0, "single": 0} for k in ("alone", "touching")}
+    client, _ = connect()
+    try:
+        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee, single_too=True):
+            pb.resetSimulation(physicsClientId=client)
+            world = build_world(client, Scene.from_record(rec), library)
+            pb.performCollisionDetection(physicsClientId=client)
+            ids = np.asarray(er.candidates["instance_ids"])
+            for i in ran:
+                b = world.bodies[int(ids[i])]
+                touching = any(c[2] not in (b, world.ground) and c[8] < 0.001 for c in
+                               pb.getContactPoints(bodyA=b, physicsClientId=client))
+                row = out["touching" if touching else "alone"]
+                row["trials"] += 1
+                row["clutter"] += int(er.stages["dynamics"][i] == 1)
+                row["single"] += int(er.stages["dynamics_single"][i] == 1)
+    finally:
+        disconnect(client)
+    return out
 
 
 def variant_labels(kind: str, st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -448,6 +508,8 @@ class AblationReport:
     faithful: bool = False
     #: :func:`jaw_start_overlap` of the Fetch's Sim-Grasp trials
     overlap: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: end effector -> :func:`target_contacts`
+    contacts: dict[str, dict[str, dict[str, int]]] = field(default_factory=dict)
 
 
 def _table_rows(stats: DatasetStats) -> list[dict[str, Any]]:
@@ -502,7 +564,8 @@ def run_ablation(out: str | Path, scenes: int = 20, cfg: Config | None = None,
         command=command, faithful=faithful,
         bins={f"{ee}/{m}": failure_breakdown(*trial_outcomes(data, ee, m))
               for ee, m in ROWS if not m.endswith(("DexNetModel", "Simplified-Gripper"))},
-        overlap=jaw_start_overlap(data, "fetch"))
+        overlap=jaw_start_overlap(data, "fetch"),
+        contacts={ee: target_contacts(data, ee) for ee in ("fetch", "suction_15mm")})
     (out / "ablation.json").write_text(json.dumps(dataclasses.asdict(report), indent=1))
     (out / "reproduction.md").write_text(render_markdown(report))
     log.info("wrote %s and %s", out / "ablation.json", out / "reproduction.md")
@@ -603,11 +666,22 @@ def render_markdown(report: AblationReport) -> str:
         lines += ["", "### Fetch trials by where they start", "",
                   "Each Sim-Grasp trial, by whether a finger at the grasp pose with the jaws "
                   "open already penetrates (> 1 mm) the target's collision shape (its convex "
-                  "decomposition, fuller than the true mesh the analytic check passed):", "",
+                  "pieces; the analytic check passed the true mesh):", "",
                   "| start | trials | outcomes |", "|---|---|---|"]
         for k, d in report.overlap.items():
             lines.append(f"| {k} | {sum(d.values())} | "
                          f"{', '.join(f'{r} {n}' for r, n in d.items()) or 'none'} |")
+    if report.contacts:
+        lines += ["", "### Trials by whether the target touches another object", "",
+                  "The method's trials where both the clutter and the single-object trial ran, "
+                  "by whether the target touches another object in the settled pile (within "
+                  "1 mm; the ground does not count): success share in clutter and alone.", "",
+                  "| end effector | target | trials | clutter success | single success |",
+                  "|---|---|---|---|---|"]
+        for ee, table in report.contacts.items():
+            for k, r in table.items():
+                lines.append(f"| {ee} | {k} | {r['trials']} | {_frac(r['clutter'], r['trials'])}"
+                             f" | {_frac(r['single'], r['trials'])} |")
     if report.bins:
         lines += ["", "### Trial outcomes per target mass and friction bin", "",
                   "Per row, the trials run (the row's analytic passes) by the target's mass and "
