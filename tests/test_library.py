@@ -148,3 +148,16 @@ def test_cold_parallel_build_works_from_a_script_without_main_guard(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().splitlines()[-1] == "6"
     assert "bootstrapping phase" not in out.stderr
+
+
+def test_fingerprint_follows_the_collision_shape_settings(lib, monkeypatch):
+    """Other collision-shape settings make other trials: the fingerprint (which fixes a
+    dataset) changes with them (before: it did not, so a dataset resumed across a shape change
+    mixed piles and trials of two shapes)."""
+    from simmees.assets import decomposition
+
+    before = lib.fingerprint
+    monkeypatch.setattr(decomposition, "PARAMS_KEY", "0" * 8)
+    assert lib.fingerprint != before
+    monkeypatch.undo()
+    assert lib.fingerprint == before

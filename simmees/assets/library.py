@@ -93,8 +93,12 @@ class ObjectLibrary(Sequence[ObjectAsset]):
 
     @property
     def fingerprint(self) -> str:
-        """sha256 (hex, 16 chars) over every asset's identity and material: fixes a dataset."""
-        h = hashlib.sha256()
+        """sha256 (hex, 16 chars) over every asset's identity and material and the settings
+        that make the simulator's collision shapes (a shape change alters every trial, so a
+        dataset is never resumed or re-simulated with other shapes): fixes a dataset."""
+        from simmees.assets import decomposition
+
+        h = hashlib.sha256(f"collision shapes {decomposition.PARAMS_KEY}\n".encode())
         for a in self._assets:
             h.update(
                 f"{a.object_id}|{a.name}|{a.category}|{a.level}|{a.density:.6g}|"
