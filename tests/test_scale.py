@@ -198,6 +198,18 @@ def test_streamed_scene_equals_one_shot(tmp_path, builtin_library):
 
 _MEMORY_CHILD = textwrap.dedent("""
     import json, os, resource, sys, time
+
+    def peak_mib():
+        # this process's own high-water mark: Linux carries ru_maxrss across fork + exec, so it
+        # would report the parent's (pytest's) resident memory at the fork
+        try:
+            with open("/proc/self/status") as fh:
+                for line in fh:
+                    if line.startswith("VmHWM:"):
+                        return int(line.split()[1]) / 1024
+        except OSError:
+            pass
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     sys.path.insert(0, {tests!r})
     import numpy as np
     from test_scale import _cloud, _pile
@@ -209,11 +221,11 @@ _MEMORY_CHILD = textwrap.dedent("""
     geometry = SceneGeometry.from_meshes(meshes, sample_spacing=0.004)
     pts, nrm, ids = _cloud(meshes, 3000, seed=5)
     cfg = Config()  # the paper's counts: 300 x 12 x 4 per object (grippers), 100 (cups)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    before = peak_mib()
     t = time.process_time()
     out = analyze_scene(geometry, pts, nrm, ids, None, cfg, np.random.default_rng(0))
     print(json.dumps({{"before": before, "cpu": time.process_time() - t,
-                      "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                      "peak": peak_mib(),
                       "candidates": {{k: len(v.candidates) for k, v in out.items()}},
                       "passes": {{k: int(v.passed.sum()) for k, v in out.items()}}}}))
 """)
