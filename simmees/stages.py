@@ -92,5 +92,10 @@ def passed(stages: Mapping[str, np.ndarray], names: tuple[str, ...]) -> np.ndarr
 
 
 def label(kind: str, stages: Mapping[str, np.ndarray]) -> np.ndarray:
-    """(M,) int8 label: the method's analytic stages of ``kind`` and ``dynamics`` all passed."""
-    return passed(stages, (*analytic_stages(kind), DYNAMICS)).astype(np.int8)
+    """(M,) int8 label: 1 where the method's analytic stages of ``kind`` and ``dynamics`` all
+    passed, −1 (unknown) where the analytic stages passed but no trial ran (only in a scene
+    whose dynamics were capped, meta ``max_trials``: never "no trial = failure"), else 0."""
+    analytic = passed(stages, analytic_stages(kind))
+    out = (analytic & (np.asarray(stages[DYNAMICS]) == 1)).astype(np.int8)
+    out[analytic & (np.asarray(stages[DYNAMICS]) == -1)] = -1
+    return out

@@ -272,3 +272,38 @@ def test_trial_progress_totals_and_worker_reports():
     with _trial_bar(True, 3) as (on_trial, on_plan):  # the in-process bar gets a total
         on_plan(4)
         on_trial()
+
+
+def test_capped_dynamics_scene_is_written_and_verifies(tmp_path, builtin_library):
+    """``max_trials`` (bench_paper_scene) leaves passes without a verdict on purpose; the
+    write-time check accepts such a scene because its meta declares the cap (before: the
+    benchmark's paper scene was refused at the end, 'analytic passes without a dynamics
+    verdict'), and its untried passes stay unknown (-1), never failures."""
+    import h5py
+
+    from simmees import stages
+    from simmees.datasets.schema import scene_problems
+    from simmees.generation.run.pipeline import process_scene
+
+    cfg = Config(seed=5)
+    cfg.end_effectors = ["fetch"]
+    cfg.scene.max_objects = 2
+    cfg.frames.frames_per_scene = 1
+    cfg.frames.fused_views = 3
+    cfg.frames.camera.width, cfg.frames.camera.height = 64, 48
+    cfg.candidates.grasp_points_per_object = 4
+    cfg.candidates.grasp_rotations = 4
+    cfg.candidates.grasp_standoffs = 1
+    path = tmp_path / "capped.h5"
+    rec = process_scene(0, cfg, builtin_library, out=path, max_trials=1)
+    assert rec.meta["max_trials"] == 1
+    with h5py.File(path) as f:
+        assert f.attrs["complete"]
+        st = {k: v[()] for k, v in f["end_effectors/fetch/stages"].items()}
+        assert scene_problems(f, path.name)[0] == []
+    dyn = st["dynamics"]
+    assert (dyn != -1).sum() == 1  # one trial run
+    passed = stages.passed(st, stages.analytic_stages("parallel_jaw"))
+    assert passed.sum() > 1 and (dyn[passed] == -1).sum() == passed.sum() - 1
+    label = rec.end_effectors["fetch"].label
+    assert set(np.unique(label[passed & (dyn == -1)])) == {-1}  # unknown, not failure

@@ -133,7 +133,7 @@ def _value_problems(f: h5py.File, name: str, out: list) -> None:
 
 
 def _check_effector(
-    g: h5py.Group, name: str, ablations: bool, k: int, out: list
+    g: h5py.Group, name: str, ablations: bool, k: int, out: list, capped: bool = False
 ) -> tuple[int, int]:
     kind = str(g.attrs.get("kind", ""))
     if kind not in stages.KINDS:
@@ -161,7 +161,9 @@ def _check_effector(
             out.append(f"{name}/stages/{s}: values outside {{-1, 0, 1}}")
     st = {k: v[()] for k, v in g["stages"].items()}
     passed = stages.passed(st, stages.analytic_stages(kind))
-    if np.any(passed & (st["dynamics"] == -1)):
+    # a capped scene (meta ``max_trials``: benchmarks sample the trials) leaves the other
+    # passes without a verdict on purpose: unknown, which the Datasets serve as ignore
+    if not capped and np.any(passed & (st["dynamics"] == -1)):
         out.append(f"{name}: {int((passed & (st['dynamics'] == -1)).sum())} analytic passes "
                    "without a dynamics verdict")
     label = g["label"][()]
@@ -175,7 +177,7 @@ def _check_effector(
         out.append(f"{name}/candidates/instance_ids: outside 1..{k}")
     _rotation_problems(g["candidates/poses"][()], f"{name}/candidates/poses", out)
     _unit_problems(g["candidates/normals"][()], f"{name}/candidates/normals", out)
-    return len(label), int(label.sum())
+    return len(label), int((label == 1).sum())
 
 
 def scene_problems(
@@ -222,12 +224,13 @@ def scene_problems(
         ees = list(manifest["end_effectors"]) if manifest else \
             json.loads(f.attrs.get("end_effectors", "[]"))
         ablations = bool(manifest.get("ablations")) if manifest else False
+        capped = json.loads(f.attrs["meta"]).get("max_trials") is not None
         for ee in ees:
             if f"end_effectors/{ee}" not in f:
                 problems.append(f"{name}: end effector {ee} missing")
                 continue
             sub: list[str] = []
-            counts[ee] = _check_effector(f["end_effectors"][ee], ee, ablations, k, sub)
+            counts[ee] = _check_effector(f["end_effectors"][ee], ee, ablations, k, sub, capped)
             problems += [f"{name}: {p}" for p in sub]
     except (OSError, KeyError, ValueError, IndexError) as exc:  # truncated chunks, broken
         # groups and heaps, checksums

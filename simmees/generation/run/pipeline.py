@@ -311,7 +311,7 @@ def scene_summary(record: SceneRecord) -> dict:
         "num_instances": record.num_instances,
         "num_frames": record.num_frames,
         "candidates": {n: len(e) for n, e in record.end_effectors.items()},
-        "positives": {n: int(e.label.sum()) for n, e in record.end_effectors.items()},
+        "positives": {n: int((e.label == 1).sum()) for n, e in record.end_effectors.items()},
         "seconds": round(float(sum(record.meta.get("timings", {}).get(k, 0.0)
                                    for k in STAGE_TIMINGS)), 3),
         "trials": int(sum(sum(t.values()) for t in record.meta.get("trials", {}).values())),
