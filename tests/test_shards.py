@@ -145,7 +145,6 @@ def ray_cluster():
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", PYTHONPATH=os.pathsep.join(sys.path),
                OMP_NUM_THREADS="1", **auth)
     saved = {k: os.environ.get(k) for k in auth}
-    os.environ.update(auth)
     proc = subprocess.Popen(
         [str(exe), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
          f"--temp-dir={temp}", "--include-dashboard=false", "--disable-usage-stats",
@@ -167,6 +166,7 @@ def ray_cluster():
             if time.monotonic() > deadline:
                 pytest.fail(f"ray cluster not up in 180 s: {probe.stderr[-2000:]}")
             time.sleep(2)
+        os.environ.update(auth)  # the in-process driver (simmees generate --backend ray)
         yield address
     finally:
         for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, 10)):
