@@ -164,21 +164,27 @@ def test_scene_writer_failure_leaves_nothing(tmp_path):
     assert not path.exists() and not w.tmp.exists()
 
 
-def test_streamed_scene_equals_one_shot(tmp_path, builtin_library):
-    """process_scene(out=...) streams; the file is the one write_scene writes of the stacked
-    record (frames included), bit for bit but the timings."""
-    from simmees.generation.run.pipeline import process_scene
-
-    # seed 5: a scene with trials under the surface collision shapes (seed 3's piles changed)
+def _two_object_config(end_effectors: list[str], frames: int) -> Config:
+    """A scene of at most 2 objects with dynamics trials, tiny frames and few candidates (seed
+    5: a scene with trials under the surface collision shapes; seed 3's piles changed)."""
     cfg = Config(seed=5)
-    cfg.end_effectors = ["fetch", "suction_15mm"]
+    cfg.end_effectors = list(end_effectors)
     cfg.scene.max_objects = 2
-    cfg.frames.frames_per_scene = 2
+    cfg.frames.frames_per_scene = frames
     cfg.frames.fused_views = 3
     cfg.frames.camera.width, cfg.frames.camera.height = 64, 48
     cfg.candidates.grasp_points_per_object = 4
     cfg.candidates.grasp_rotations = 4
     cfg.candidates.grasp_standoffs = 1
+    return cfg
+
+
+def test_streamed_scene_equals_one_shot(tmp_path, builtin_library):
+    """process_scene(out=...) streams; the file is the one write_scene writes of the stacked
+    record (frames included), bit for bit but the timings."""
+    from simmees.generation.run.pipeline import process_scene
+
+    cfg = _two_object_config(["fetch", "suction_15mm"], frames=2)
     cfg.candidates.suction_points_per_object = 4
     cfg.chunk_size = 3  # chunked analytic and dynamics
     streamed = tmp_path / "streamed.h5"
@@ -285,15 +291,7 @@ def test_capped_dynamics_scene_is_written_and_verifies(tmp_path, builtin_library
     from simmees.datasets.schema import scene_problems
     from simmees.generation.run.pipeline import process_scene
 
-    cfg = Config(seed=5)
-    cfg.end_effectors = ["fetch"]
-    cfg.scene.max_objects = 2
-    cfg.frames.frames_per_scene = 1
-    cfg.frames.fused_views = 3
-    cfg.frames.camera.width, cfg.frames.camera.height = 64, 48
-    cfg.candidates.grasp_points_per_object = 4
-    cfg.candidates.grasp_rotations = 4
-    cfg.candidates.grasp_standoffs = 1
+    cfg = _two_object_config(["fetch"], frames=1)
     path = tmp_path / "capped.h5"
     rec = process_scene(0, cfg, builtin_library, out=path, max_trials=1)
     assert rec.meta["max_trials"] == 1

@@ -94,17 +94,17 @@ def decode_grasps(points: np.ndarray, view: np.ndarray, rotation: np.ndarray,
 
 
 def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
-          device: torch.device, per_frame: int, nms: float, seed: int = 0) -> np.ndarray:
+          device: torch.device, per_frame: int, nms: float, seed: int = 0,
+          normal_radius: float = 0.015) -> np.ndarray:
     pts, nrm = sample["points"].astype(np.float64), sample["normals"].astype(np.float64)
     version = int(ckpt.get("features", 1))
     if version == 2:
         f = local_shape_features(pts, nrm, sample["colors"], sample["cam_pose"],
                                  np.random.default_rng(seed))
         x = torch.from_numpy(f)[None].to(device)
-        # the PCA normal at the radius nearest the cup's lip (suction) or the Darboux radius
-        # (1.5 cm, the jaws' candidates approach along −normal) replaces the cloud's normal
-        r = get_end_effector_spec_radius(name)
-        j = int(np.argmin([abs(q - r) for q in RADII]))
+        # the PCA normal at the radius nearest ``normal_radius`` (:func:`normal_radius`)
+        # replaces the cloud's normal
+        j = int(np.argmin([abs(q - normal_radius) for q in RADII]))
         nrm = f[:, PCA_NORMAL_COLUMNS[j]].astype(np.float64)
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
     else:
@@ -137,14 +137,18 @@ def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
                             poses[:, :3, :3].reshape(n, 9), poses[:, :3, 3], np.zeros(n)])
 
 
-def get_end_effector_spec_radius(name: str) -> float:
-    """The radius whose PCA normal a prediction of ``name`` uses: a cup's lip radius, else the
-    candidates' Darboux radius (1.5 cm; m)."""
+def normal_radius(name: str, config: dict[str, Any]) -> float:
+    """The radius (m) whose PCA normal a prediction of ``name`` uses: a cup's lip radius (the
+    seal needs that patch flat), else the Darboux radius the dataset's candidates were made
+    with (``config``: the manifest's; they approach along −that normal)."""
     if name in CUPS:
         from simmees.assets.end_effectors import get_end_effector
 
         return float(get_end_effector(name).spec.cup_radius)
-    return 0.015
+    from simmees.config import CandidateConfig
+
+    return float(config.get("candidates", {}).get("darboux_radius",
+                                                  CandidateConfig.darboux_radius))
 
 
 def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
@@ -163,10 +167,12 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
         n_pts = int(points or ckpt["config"].get("points", 2048))
         ds = make_dataset(data, name, split, n_pts, seed=0)
         ds.dense_labels = None  # labels are not read when predicting
+        radius = normal_radius(name, ds.config)
         for i in range(len(ds)):
             m = ds.meta(i)
             try:
-                rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms, seed=i)
+                rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms, seed=i,
+                             normal_radius=radius)
             except ValueError as exc:  # no point left in the crop: an empty frame
                 log.warning("%s: %s", name, exc)
                 rows = np.zeros((0, row_width(name)))

@@ -188,24 +188,10 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
     data = Path(data)
     man, cfg = _load(data)
     single = method.endswith("SingleObjectDynamics")
+    trial = stages.DYNAMICS_SINGLE if single else stages.DYNAMICS
     masses, mus, reasons = [], [], []
-    for sid in range(int(man["num_scenes"])):
-        path = data / "scenes" / scene_filename(sid)
-        if not path.exists():
-            continue
-        try:
-            rec = read_scene(path, frames=False)
-        except ValueError:
-            continue
-        if ee not in rec.end_effectors:
-            continue
-        er = rec.end_effectors[ee]
-        ran = stages.passed(er.stages, stages.analytic_stages(er.kind))
+    for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee, (trial,)):
         group = er.dynamics_single if single else er.dynamics
-        stage = er.stages["dynamics_single" if single else "dynamics"]
-        ran &= stage >= 0
-        if not ran.any():
-            continue
         ids = np.asarray(er.candidates["instance_ids"])[ran]
         inst = rec.instances
         row = {int(i): k for k, i in enumerate(np.asarray(inst["instance_id"]))}
@@ -219,23 +205,25 @@ def trial_outcomes(data: str | Path, ee: str, method: str = "Sim-Grasp"
     return np.concatenate(masses), np.concatenate(mus), np.concatenate(reasons)
 
 
-def _method_trials(data: Path, n: int, ee: str, single_too: bool = False
+def _method_trials(data: Path, n: int, ee: str,
+                   trials: tuple[str, ...] = (stages.DYNAMICS,)
                    ) -> Iterator[tuple[Any, Any, np.ndarray]]:
-    """(scene record, ``ee``'s record, indices of the trials run on the method's analytic
-    passes; ``single_too``: where the single-object trial ran as well) of every scene file
-    holding such trials."""
+    """(scene record, ``ee``'s record, indices of the method's analytic passes on which every
+    trial stage of ``trials`` ran) of every readable scene file holding such passes."""
     for sid in range(n):
         path = data / "scenes" / scene_filename(sid)
         if not path.exists():
             continue
-        rec = read_scene(path, frames=False)
+        try:
+            rec = read_scene(path, frames=False)
+        except ValueError:  # an unreadable scene file: verify names it, the study skips it
+            continue
         er = rec.end_effectors.get(ee)
         if er is None:
             continue
-        ran = stages.passed(er.stages, stages.analytic_stages(er.kind)) & \
-            (er.stages["dynamics"] >= 0)
-        if single_too:
-            ran &= er.stages["dynamics_single"] >= 0
+        ran = stages.passed(er.stages, stages.analytic_stages(er.kind))
+        for name in trials:
+            ran &= er.stages[name] >= 0
         if ran.any():
             yield rec, er, np.flatnonzero(ran)
 
@@ -262,6 +250,7 @@ def jaw_start_overlap(data: str | Path, ee: str = "fetch") -> dict[str, dict[str
         for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee):
             if er.kind == "suction":
                 continue
+            pb.resetSimulation(physicsClientId=client)  # one scene's bodies at a time
             world = build_world(client, Scene.from_record(rec), library)
             g = GripperBody(client, ee)
             c = er.candidates
@@ -299,7 +288,8 @@ def target_contacts(data: str | Path, ee: str) -> dict[str, dict[str, int]]:
     out = {k: {"trials": 0, "clutter": 0, "single": 0} for k in ("alone", "touching")}
     client, _ = connect()
     try:
-        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee, single_too=True):
+        for rec, er, ran in _method_trials(data, int(man["num_scenes"]), ee,
+                                           (stages.DYNAMICS, stages.DYNAMICS_SINGLE)):
             pb.resetSimulation(physicsClientId=client)
             world = build_world(client, Scene.from_record(rec), library)
             pb.performCollisionDetection(physicsClientId=client)
