@@ -75,7 +75,35 @@ def test_thin_walled_collision_shape_close_to_mesh(cache, name):
     added, missed = D.shape_error(a.mesh, D.convex_pieces(a))
     assert added < 0.003, added
     assert missed < 0.0005, missed
-    assert len(D.convex_pieces(a)) <= D.MAX_SURFACE_PIECES
+    # merged (measured: 32 pieces, 1.2-2.3 mm added); unmerged they had 72-160 pieces
+    assert len(D.convex_pieces(a)) <= D.MAX_PIECES
+
+
+def _box(size, centre) -> trimesh.Trimesh:
+    b = trimesh.creation.box(size)
+    b.apply_translation(centre)
+    return b
+
+
+def test_merge_pieces_joins_what_costs_no_shape():
+    """Two halves of a box merge into the box (nothing added); an L of two boxes stays two
+    pieces (their joint hull would add the corner) unless the piece cap forces it, and then
+    the corner is the added shape; merging never loses material."""
+    box = _box((0.1, 0.1, 0.1), (0, 0, 0))
+    halves = [_box((0.05, 0.1, 0.1), (-0.025, 0, 0)), _box((0.05, 0.1, 0.1), (0.025, 0, 0))]
+    merged = D.merge_pieces(box, halves)
+    assert len(merged) == 1
+    assert merged[0].volume == pytest.approx(box.volume, rel=1e-6)
+
+    arm_x, arm_y = _box((0.1, 0.02, 0.02), (0.05, 0.01, 0)), _box((0.02, 0.1, 0.02), (0.01, 0.05, 0))
+    ell = trimesh.boolean.union([arm_x, arm_y], engine="manifold")
+    assert len(D.merge_pieces(ell, [arm_x, arm_y])) == 2
+    forced = D.merge_pieces(ell, [arm_x, arm_y], max_pieces=1)
+    assert len(forced) == 1
+    added, missed = D.shape_error(ell, forced)
+    # the hull of the L fills the triangle between its arms, 0.08 x 0.08 / 2 x 0.02 m
+    assert added * 0.5 * ell.area == pytest.approx(0.08 * 0.08 / 2 * 0.02, rel=0.1)
+    assert missed < 1e-4
 
 
 def test_shape_error_measures_fill_and_loss():
@@ -157,10 +185,11 @@ def start_depths(name: str, n: int = 60) -> np.ndarray:
 @pytest.mark.parametrize("name", ["frying_pan_000", "bowl_000"])
 def test_jaws_passing_analytic_check_start_clear_of_collision_shape(cache, name):
     """Fetch candidates on a pan / bowl lying on the ground that the analytic check passes on
-    the true mesh: with the jaws open at the grasp pose, no finger starts more than 4 mm inside
-    the simulated collision shape and at most 1 in 6 more than 2 mm (measured: pan 8 of 60,
-    bowl 4 of 32, deepest 3.2 mm). With V-HACD's shapes 48 of 60 pan and 14 of 32 bowl
+    the true mesh: with the jaws open at the grasp pose, no finger starts more than 4.5 mm
+    inside the simulated collision shape and at most 1 in 4 more than 2 mm (measured with the
+    pieces merged to 32: pan 12 of 60, bowl 8 of 32, deepest 4.1 mm; unmerged, 72-160 pieces:
+    8 of 60 and 4 of 32, deepest 3.2 mm). With V-HACD's shapes 48 of 60 pan and 14 of 32 bowl
     candidates started more than 2 mm inside, 38 and 10 more than 5 mm (deepest 24 mm)."""
     deep = start_depths(name)
-    assert deep.min() > -0.004, np.sort(deep)[:5]
-    assert np.sum(deep < -0.002) <= len(deep) / 6, np.sort(deep)[:10]
+    assert deep.min() > -0.0045, np.sort(deep)[:5]
+    assert np.sum(deep < -0.002) <= len(deep) / 4, np.sort(deep)[:10]

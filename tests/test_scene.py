@@ -49,7 +49,10 @@ def test_settled_pile_is_at_rest_above_ground_and_not_interpenetrating(builtin_l
     assert pile.num_instances >= 15, pile.removed
     meshes = pile.instance_meshes(builtin_library)
     lowest = min(float(m.vertices[:, 2].min()) for m in meshes)
-    assert lowest >= -0.002, f"a mesh is {-lowest * 1000:.1f} mm below the ground"
+    # Bullet's contacts are soft: a body pressed by the pile sinks a little (measured with the
+    # merged collision shapes: a 33 g random blob, exact convex pieces, 2.3 mm); one that fell
+    # through is metres below
+    assert lowest >= -0.003, f"a mesh is {-lowest * 1000:.1f} mm below the ground"
 
     # at rest: the rebuilt world does not move over half a second
     client, _ = physics.connect()

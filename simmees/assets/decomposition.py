@@ -22,7 +22,10 @@ lets through starts inside the simulated object. Every candidate decomposition i
 (:func:`shape_error`: the volume it adds outside the mesh and the volume of the mesh it misses,
 each per unit of half the surface area, i.e. a mean thickness) and the first one within
 :data:`MAX_SHAPE_ERROR` is kept, else the least wrong; open meshes (no inside to measure) keep
-V-HACD.
+V-HACD. The kept surface pieces are then merged (:func:`merge_pieces`: neighbouring pieces
+replaced by their joint hull where that adds the least shape) down to :data:`MAX_PIECES`, because
+the simulator pays per piece near every contact: up to 160 pieces per object made the dynamics
+trials 3-5x slower than V-HACD's 16.
 """
 
 from __future__ import annotations
@@ -42,9 +45,10 @@ from simmees.assets.cache import cache_dir
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "CONVEX_RATIO", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES", "PARAMS_KEY", "SURFACE_SIZES",
-    "VHACD_PARAMS", "convex_pieces", "decomposition_path", "run_vhacd", "shape_error",
-    "surface_pieces", "tight_pieces",
+    "CONVEX_RATIO", "MAX_PIECES", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES",
+    "PARAMS_KEY",
+    "SURFACE_SIZES", "VHACD_PARAMS", "convex_pieces", "decomposition_path", "merge_pieces",
+    "run_vhacd", "shape_error", "surface_pieces", "tight_pieces",
 ]
 
 CONVEX_RATIO = 0.99
@@ -70,9 +74,13 @@ SURFACE_SIZES = (0.03, 0.02, 0.015)
 MAX_SURFACE_PIECES = 160
 #: a decomposition whose :func:`shape_error` (added + missed, m) is within this is kept at once
 MAX_SHAPE_ERROR = 0.001
+#: the most convex pieces a stored decomposition has (:func:`merge_pieces`): the simulator's cost
+#: per contact grows with the pieces near it (160 surface pieces made trials 3-5x slower than
+#: V-HACD's 16, docs/objects.md)
+MAX_PIECES = 32
 #: part of every cache file name: changing the settings never reuses an old decomposition
 PARAMS_KEY = hashlib.sha256(json.dumps(
-    [VHACD_PARAMS, SURFACE_SIZES, MAX_SURFACE_PIECES, MAX_SHAPE_ERROR, "surface-1"],
+    [VHACD_PARAMS, SURFACE_SIZES, MAX_SURFACE_PIECES, MAX_SHAPE_ERROR, MAX_PIECES, "surface-2"],
     sort_keys=True).encode()
 ).hexdigest()[:8]
 
@@ -104,6 +112,116 @@ def shape_error(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh], n: int = 4
     per_point = float(np.prod(hi - lo)) / n / (0.5 * float(mesh.area))
     return (float(np.sum(in_pieces & ~in_mesh)) * per_point,
             float(np.sum(in_mesh & ~in_pieces)) * per_point)
+
+
+class _PointGrid:
+    """Seeded points (N, 3) bucketed in a cells³ grid over their box, for box queries."""
+
+    def __init__(self, pts: np.ndarray, lo: np.ndarray, hi: np.ndarray, cells: int = 24):
+        self.lo, self.size, self.cells = lo, (hi - lo) / cells + 1e-12, cells
+        idx = np.clip(((pts - lo) / self.size).astype(np.int64), 0, cells - 1)
+        key = (idx[:, 0] * cells + idx[:, 1]) * cells + idx[:, 2]
+        self.order = np.argsort(key, kind="stable")
+        self.starts = np.searchsorted(key[self.order], np.arange(cells**3 + 1))
+
+    def query(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Indices of the points whose cells meet the box [lo, hi] (a superset of those in it)."""
+        c = self.cells
+        a = np.clip(((lo - self.lo) / self.size).astype(np.int64), 0, c - 1)
+        b = np.clip(((hi - self.lo) / self.size).astype(np.int64), 0, c - 1)
+        rows = [self.order[self.starts[k + a[2]]:self.starts[k + b[2] + 1]]
+                for k in ((i * c + j) * c for i in range(a[0], b[0] + 1)
+                          for j in range(a[1], b[1] + 1))]
+        return np.concatenate(rows)
+
+
+def merge_pieces(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh],
+                 max_pieces: int = MAX_PIECES, max_error: float = MAX_SHAPE_ERROR,
+                 n: int = 20_000, seed: int = 0, neighbours: int = 8) -> list[trimesh.Trimesh]:
+    """Fewer convex pieces for the closed ``mesh``: pairs of ``pieces`` replaced by their joint
+    hull, cheapest first, until at most ``max_pieces`` remain, and on below that while the
+    decomposition's :func:`shape_error` (added + missed, m) stays within ``max_error``.
+
+    The cost of a merge is the volume its hull adds outside the mesh minus the mesh volume it
+    newly covers, per unit of half the surface area (the change of :func:`shape_error`),
+    counted on ``n`` seeded points in the bounding box; a piece is paired with its
+    ``neighbours`` nearest by centre. Merging never loses material (a hull holds both pieces),
+    and pieces merged across a wall or a solid are thicker than the half-wall surface pieces.
+    Returns the pieces as convex meshes (metres, the mesh's frame); ``pieces`` unchanged when
+    there are no more than ``max_pieces`` and no merge is free enough."""
+    import heapq
+    import itertools
+
+    from scipy.spatial import ConvexHull
+
+    lo = np.min([mesh.bounds[0], *(p.bounds[0] for p in pieces)], axis=0)
+    hi = np.max([mesh.bounds[1], *(p.bounds[1] for p in pieces)], axis=0)
+    pts = np.random.default_rng(seed).uniform(lo, hi, size=(n, 3))
+    grid = _PointGrid(pts, lo, hi)
+    in_mesh = mesh.contains(pts)
+    per_point = float(np.prod(hi - lo)) / n / (0.5 * float(mesh.area))
+
+    def hull(vertices: np.ndarray, among: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices of the hull (V, 3), indices of the points inside it, of those not yet
+        covered when ``among`` (N,) bool is given)."""
+        h = ConvexHull(vertices)
+        cand = grid.query(vertices.min(axis=0), vertices.max(axis=0))
+        if among is not None:
+            cand = cand[among[cand]]
+        # faces a few at a time: most points of the box leave at the first ones
+        for start in range(0, len(h.equations), 8):
+            eq = h.equations[start:start + 8]
+            cand = cand[np.all(pts[cand] @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1)]
+        return vertices[h.vertices], cand
+
+    # covered only grows: a merged hull holds both pieces, so what they covered stays covered
+    covered = np.zeros(n, dtype=bool)
+    verts: dict[int, np.ndarray] = {}
+    for i, p in enumerate(pieces):
+        verts[i], inside = hull(np.asarray(p.vertices, dtype=np.float64))
+        covered[inside] = True
+    centres = {i: v.mean(axis=0) for i, v in verts.items()}
+    err = float(np.sum(covered & ~in_mesh) + np.sum(in_mesh & ~covered)) * per_point
+    heap: list = []
+    tick = itertools.count()
+
+    def added(new: np.ndarray) -> float:
+        """Change of the shape error (m) when the points ``new`` become covered."""
+        return float(np.sum(~in_mesh[new]) - np.sum(in_mesh[new])) * per_point
+
+    def pair_up(a: int) -> None:
+        others = np.array([i for i in verts if i != a])
+        if not len(others):
+            return
+        dist = np.linalg.norm(np.array([centres[i] for i in others]) - centres[a], axis=1)
+        for b in others[np.argsort(dist, kind="stable")[:neighbours]].tolist():
+            v, new = hull(np.vstack([verts[a], verts[b]]), among=~covered)
+            heapq.heappush(heap, (added(new), min(a, b), max(a, b), next(tick), v, new))
+
+    for i in list(verts):
+        pair_up(i)
+    label = len(pieces)
+    while heap and len(verts) > 1:
+        c, a, b, _, v, new = heapq.heappop(heap)
+        if a not in verts or b not in verts:
+            continue
+        new = new[~covered[new]]         # other merges may have covered some of its points
+        fresh = added(new)
+        if fresh > c + 1e-12:
+            heapq.heappush(heap, (fresh, a, b, next(tick), v, new))
+            continue
+        if len(verts) <= max_pieces and err + fresh > max_error:
+            break
+        del verts[a], verts[b], centres[a], centres[b]
+        verts[label], centres[label] = v, v.mean(axis=0)
+        covered[new] = True
+        err += fresh
+        pair_up(label)
+        label += 1
+    if len(verts) == len(pieces):
+        return pieces
+    return [trimesh.convex.convex_hull(v) for v in verts.values()]
 
 
 def surface_pieces(mesh: trimesh.Trimesh, size: float) -> list[trimesh.Trimesh]:
@@ -213,8 +331,8 @@ def decomposition_path(asset: ObjectAsset) -> Path:
 def tight_pieces(mesh: trimesh.Trimesh, name: str = "") -> list[trimesh.Trimesh]:
     """The decomposition of a concave ``mesh``: for a closed mesh, the first of the
     :func:`surface_pieces` (:data:`SURFACE_SIZES` in turn) and V-HACD within
-    :data:`MAX_SHAPE_ERROR`, else the one with the least :func:`shape_error`; V-HACD for an
-    open mesh."""
+    :data:`MAX_SHAPE_ERROR`, else the one with the least :func:`shape_error`, then
+    :func:`merge_pieces` down to at most :data:`MAX_PIECES`; V-HACD for an open mesh."""
     if not mesh.is_volume:
         return run_vhacd(mesh)
     best, best_err = None, float("inf")
@@ -229,8 +347,12 @@ def tight_pieces(mesh: trimesh.Trimesh, name: str = "") -> list[trimesh.Trimesh]
             best, best_err = pieces, err
         if best_err <= MAX_SHAPE_ERROR:
             break
-    log.debug("%s: %d pieces, shape error %.1f mm", name, len(best), best_err * 1e3)
-    return best if best is not None else [mesh.convex_hull]
+    if best is None:
+        return [mesh.convex_hull]
+    merged = merge_pieces(mesh, best)
+    log.debug("%s: %d pieces (merged from %d), shape error %.1f mm before merging", name,
+              len(merged), len(best), best_err * 1e3)
+    return merged
 
 
 def convex_pieces(asset: ObjectAsset) -> list[trimesh.Trimesh]:
