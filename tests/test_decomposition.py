@@ -79,6 +79,16 @@ def test_thin_walled_collision_shape_close_to_mesh(cache, name):
     assert len(D.convex_pieces(a)) <= D.MAX_PIECES
 
 
+def test_merging_keeps_small_concave_objects_concave(cache):
+    """Objects already under MAX_PIECES are merged only where it is free: a fork keeps its
+    tines apart (merging on to the 1 mm error budget made it one hull, 0.8 mm added on
+    average but the gaps between the tines filled)."""
+    a = _lib().by_name("fork_000")
+    pieces = D.convex_pieces(a)
+    added, _ = D.shape_error(a.mesh, pieces, seed=1)
+    assert len(pieces) >= 3 and added < 0.0003, (len(pieces), added)
+
+
 def _box(size, centre) -> trimesh.Trimesh:
     b = trimesh.creation.box(size)
     b.apply_translation(centre)

@@ -45,7 +45,7 @@ from simmees.assets.cache import cache_dir
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "CONVEX_RATIO", "MAX_PIECES", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES",
+    "CONVEX_RATIO", "FREE_MERGE", "MAX_PIECES", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES",
     "PARAMS_KEY",
     "SURFACE_SIZES", "VHACD_PARAMS", "convex_pieces", "decomposition_path", "merge_pieces",
     "run_vhacd", "shape_error", "surface_pieces", "tight_pieces",
@@ -78,9 +78,14 @@ MAX_SHAPE_ERROR = 0.001
 #: per contact grows with the pieces near it (160 surface pieces made trials 3-5x slower than
 #: V-HACD's 16, docs/objects.md)
 MAX_PIECES = 32
+#: below :data:`MAX_PIECES` a merge is made only if it changes :func:`shape_error` by at most
+#: this (m): free merges (two halves of one convex part), never a filled gap between a fork's
+#: tines, which costs little averaged over the object's area but is a wrong shape where it is
+FREE_MERGE = 2e-5
 #: part of every cache file name: changing the settings never reuses an old decomposition
 PARAMS_KEY = hashlib.sha256(json.dumps(
-    [VHACD_PARAMS, SURFACE_SIZES, MAX_SURFACE_PIECES, MAX_SHAPE_ERROR, MAX_PIECES, "surface-2"],
+    [VHACD_PARAMS, SURFACE_SIZES, MAX_SURFACE_PIECES, MAX_SHAPE_ERROR, MAX_PIECES, FREE_MERGE,
+     "surface-3"],
     sort_keys=True).encode()
 ).hexdigest()[:8]
 
@@ -137,10 +142,12 @@ class _PointGrid:
 
 def merge_pieces(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh],
                  max_pieces: int = MAX_PIECES, max_error: float = MAX_SHAPE_ERROR,
-                 n: int = 20_000, seed: int = 0, neighbours: int = 8) -> list[trimesh.Trimesh]:
+                 free: float = FREE_MERGE, n: int = 20_000, seed: int = 0,
+                 neighbours: int = 8) -> list[trimesh.Trimesh]:
     """Fewer convex pieces for the closed ``mesh``: pairs of ``pieces`` replaced by their joint
-    hull, cheapest first, until at most ``max_pieces`` remain, and on below that while the
-    decomposition's :func:`shape_error` (added + missed, m) stays within ``max_error``.
+    hull, cheapest first, until at most ``max_pieces`` remain, and on below that while each
+    merge changes the decomposition's :func:`shape_error` (added + missed, m) by at most
+    ``free`` and the error stays within ``max_error``.
 
     The cost of a merge is the volume its hull adds outside the mesh minus the mesh volume it
     newly covers, per unit of half the surface area (the change of :func:`shape_error`),
@@ -211,7 +218,7 @@ def merge_pieces(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh],
         if fresh > c + 1e-12:
             heapq.heappush(heap, (fresh, a, b, next(tick), v, new))
             continue
-        if len(verts) <= max_pieces and err + fresh > max_error:
+        if len(verts) <= max_pieces and (fresh > free or err + fresh > max_error):
             break
         del verts[a], verts[b], centres[a], centres[b]
         verts[label], centres[label] = v, v.mean(axis=0)
