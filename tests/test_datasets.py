@@ -1,12 +1,14 @@
 """torch Datasets on one generated tiny dataset: samples against the stored scene, frames,
 resampling rule, collate, transforms, workers, errors, splits, the docs example."""
 
+import gc
 import json
 import pickle
 import re
 import shutil
 import subprocess
 import sys
+from multiprocessing.reduction import ForkingPickler
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,9 @@ from simmees.datasets.format import read_scene, scene_filename
 from simmees.datasets.pointcloud import frame_cloud, pixel_normals, resample_indices
 from simmees.datasets.splits import check_splits, make_splits, object_splits
 from simmees.datasets.transforms import Compose, Jitter, RandomCrop, RandomSE3Vertical, Subsample
+
+# (the module, not the function: importing it by name first would shadow ``collate``)
+collate_module = sys.modules["simmees.datasets.collate"]
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "datasets.md"
 
@@ -343,30 +348,73 @@ def test_cloud_fast_path_gives_the_reference_bits():
             assert np.array_equal(c["point_instance"], inst.ravel()[pix].astype(np.int32))
 
 
-def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch):
+def _tensors(b):
+    for v in b.values():
+        if isinstance(v, dict):
+            yield from _tensors(v)
+        elif isinstance(v, torch.Tensor):
+            yield v
+
+
+def _same_tensors(p, s):
+    tp, ts = list(_tensors(p)), list(_tensors(s))
+    assert list(p) == list(s) and len(tp) == len(ts)
+    for a, b in zip(tp, ts, strict=True):
+        assert a.dtype == b.dtype and a.shape == b.shape and a.stride() == b.stride()
+        assert torch.equal(a, b) or torch.isclose(a, b, rtol=0, atol=0, equal_nan=True).all()
+    return tp, ts
+
+
+@pytest.mark.parametrize("pooled", [True, False])
+def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch, pooled):
     samples = [SimMEESDataset(root, num_points=200, point_labels=True)[i] for i in range(3)]
     frames = [SimMEESFrames(root)[i] for i in range(2)]
     plain = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
     monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    if not pooled:  # torch's shared-memory allocator, where os.memfd_create is missing
+        monkeypatch.setattr(collate_module, "_pool", lambda: None)
     shared = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
-
-    def tensors(b):
-        for v in b.values():
-            if isinstance(v, dict):
-                yield from tensors(v)
-            elif isinstance(v, torch.Tensor):
-                yield v
-
     for p, s in zip(plain, shared, strict=True):
-        tp, ts = list(tensors(p)), list(tensors(s))
-        assert list(p) == list(s) and len(tp) == len(ts)
-        for a, b in zip(tp, ts, strict=True):
-            assert a.dtype == b.dtype and a.shape == b.shape and a.stride() == b.stride()
-            assert torch.equal(a, b) or torch.isclose(a, b, rtol=0, atol=0, equal_nan=True).all()
+        tp, ts = _same_tensors(p, s)
         full = [t for t in ts if t.numel()]
-        assert all(t.is_shared() for t in full)
         assert len({t.untyped_storage().data_ptr() for t in full}) == 1
         assert not any(t.is_shared() for t in tp)
+        if not pooled:
+            assert all(t.is_shared() for t in full) and type(s) is dict
+            continue
+        # one memfd block: pickled for the main process as its descriptor plus the layout
+        assert isinstance(s, collate_module._PooledBatch)
+        data = ForkingPickler.dumps(s)
+        assert len(data) < 20_000 < sum(t.nbytes for t in full)
+        got = pickle.loads(data)
+        assert type(got) is dict
+        _, tg = _same_tensors(p, got)
+        assert len({t.untyped_storage().data_ptr() for t in tg if t.numel()}) == 1
+
+
+def test_pooled_blocks_are_reused_only_once_both_sides_are_done(root, monkeypatch):
+    samples = [SimGraspDataset(root, num_points=300)[i] for i in range(2)]
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    monkeypatch.setattr(collate_module, "_POOL", None)
+    first = collate(samples)
+    block = first._block
+    got = pickle.loads(ForkingPickler.dumps(first))  # the main process's copy
+    del first
+    gc.collect()
+    second = collate(samples)  # the main process still holds the first batch: a new block
+    assert second._block is not block
+    before = got["points"].clone()
+    second["points"].fill_(7.0)
+    assert torch.equal(got["points"], before)
+    keep = got["point_instance"]  # one tensor keeps the whole batch
+    del got, second
+    gc.collect()
+    assert collate(samples)._block is not block
+    del keep
+    gc.collect()
+    third = collate(samples)
+    assert third._block is block and len(collate_module._POOL.blocks) <= 2
+    assert third["points"].data_ptr() != 0
 
 
 def test_workers_give_identical_batches(root):
@@ -379,7 +427,10 @@ def test_workers_give_identical_batches(root):
                                    collate_fn=collate, num_workers=workers)))
         if workers:
             assert not ds._files  # the workers opened their own handles, the parent none
-            assert len(ds._cache) == 0 and out[0][0]["points"].is_shared()
+            assert len(ds._cache) == 0
+            # every tensor of a batch a view of one block from the worker (one mapping)
+            ptrs = {t.untyped_storage().data_ptr() for t in _tensors(out[0][0]) if t.numel()}
+            assert len(ptrs) == 1
     assert len(out[0]) == len(out[1]) == (len(ds) + 1) // 2 > 0
 
     def same(x, y):

@@ -30,6 +30,11 @@ them is.
 
 from __future__ import annotations
 
+import mmap
+import multiprocessing.reduction
+import os
+import struct
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -75,9 +80,196 @@ def _torch_dtype(dtype: np.dtype) -> torch.dtype:
 
 def _shared_block(nbytes: int) -> torch.UntypedStorage | None:
     """``nbytes`` of shared memory (torch's own allocator for it, as its default collate uses);
-    None where this torch lacks it (then each tensor is shared on its own when pickled)."""
+    None where this torch lacks it (then each tensor is shared on its own when pickled). The
+    fallback of :class:`_BlockPool` where ``os.memfd_create`` is missing (not Linux)."""
     new_shared = getattr(torch.UntypedStorage, "_new_shared", None)
     return None if new_shared is None else new_shared(nbytes)
+
+
+#: bytes at the start of a pooled block: int64 batches sent (written by the worker only),
+#: int64 batches released (written by the main process only); the arrays follow
+_HEADER = 64
+#: pooled blocks a worker keeps (beyond it, blocks are closed once the main process is done)
+MAX_POOLED = 8
+
+
+class _PoolBlock:
+    """A shared-memory file (``memfd``) mapped in a worker and reused from batch to batch.
+
+    Fresh shared memory costs the kernel a zeroed page and a page fault per 4 KiB on first
+    write (~1.2 ms per MB on the benchmark machine against ~0.1 ms to overwrite pages already
+    mapped), so a worker writes each batch into a block the main process is done with. The
+    block is free when no worker-side view of it is alive (``views``) and the main process has
+    released every batch sent in it (header counters equal)."""
+
+    def __init__(self, nbytes: int) -> None:
+        self.nbytes = int(nbytes)
+        self.fd = os.memfd_create("simmees-batch", os.MFD_CLOEXEC)
+        try:
+            os.ftruncate(self.fd, self.nbytes)
+            self.map = mmap.mmap(self.fd, self.nbytes)
+        except BaseException:
+            os.close(self.fd)
+            raise
+        self.views = 0
+
+    def free(self) -> bool:
+        sent, released = struct.unpack_from("qq", self.map, 0)
+        return self.views == 0 and sent == released
+
+    def view(self) -> torch.Tensor:
+        """The block as a uint8 tensor for one batch (its tensors are views of it); the block
+        counts as used by the worker until the last of them is gone."""
+        arr = np.frombuffer(self.map, np.uint8)  # a new array per batch: the tensors hold it
+        self.views += 1
+        weakref.finalize(arr, self._view_done).atexit = False
+        return torch.from_numpy(arr)
+
+    def _view_done(self) -> None:
+        self.views -= 1
+
+    def mark_sent(self) -> None:
+        (sent,) = struct.unpack_from("q", self.map, 0)
+        struct.pack_into("q", self.map, 0, sent + 1)
+
+    def close(self) -> None:
+        self.map.close()
+        os.close(self.fd)
+
+
+class _BlockPool:
+    """The reusable batch blocks of one worker process (:class:`_PoolBlock`)."""
+
+    def __init__(self) -> None:
+        self.pid = os.getpid()
+        self.blocks: list[_PoolBlock] = []
+
+    def take(self, nbytes: int) -> _PoolBlock:
+        """A free block of at least ``nbytes`` (the smallest one), or a new one (12.5 % and a
+        page of slack, so batches of slightly different sizes reuse it); free blocks beyond
+        :data:`MAX_POOLED` or too small for this batch are closed when a new one is made."""
+        free = [b for b in self.blocks if b.free()]
+        fits = [b for b in free if b.nbytes >= nbytes]
+        if fits:
+            return min(fits, key=lambda b: b.nbytes)
+        for b in free:  # too small for this batch: make room for the new one
+            self.blocks.remove(b)
+            b.close()
+        block = _PoolBlock(-(-(nbytes + nbytes // 8 + 4096) // 4096) * 4096)
+        self.blocks.append(block)
+        while len(self.blocks) > MAX_POOLED:
+            idle = [b for b in self.blocks if b.free() and b is not block]
+            if not idle:
+                break
+            self.blocks.remove(idle[0])
+            idle[0].close()
+        return block
+
+
+_POOL: _BlockPool | None = None
+
+
+def _pool() -> _BlockPool | None:
+    """This process's block pool (a new one after a fork); None without ``os.memfd_create``."""
+    global _POOL
+    if not hasattr(os, "memfd_create"):
+        return None
+    if _POOL is None or _POOL.pid != os.getpid():
+        _POOL = _BlockPool()
+    return _POOL
+
+
+class _Ref:
+    """Where one tensor of a pooled batch lies in its block (pickled instead of the tensor)."""
+
+    __slots__ = ("offset", "shape", "stride", "dtype")
+
+    def __init__(self, offset: int, shape: tuple[int, ...], stride: tuple[int, ...],
+                 dtype: np.dtype) -> None:
+        self.offset, self.shape, self.stride, self.dtype = offset, shape, stride, dtype
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _Ref, (self.offset, self.shape, self.stride, self.dtype)
+
+
+def _extent(shape: tuple[int, ...], stride: tuple[int, ...]) -> int:
+    """Elements spanned by a (non-empty) strided array."""
+    return 1 + sum((n - 1) * s for n, s in zip(shape, stride, strict=True))
+
+
+def _tensor_at(block: torch.Tensor, ref: _Ref) -> torch.Tensor:
+    """The tensor ``ref`` describes, a view of the uint8 tensor ``block``."""
+    end = ref.offset + _extent(ref.shape, ref.stride) * ref.dtype.itemsize
+    return block[ref.offset:end].view(_torch_dtype(ref.dtype)).as_strided(ref.shape, ref.stride)
+
+
+def _skeleton(value: Any, base: int, nbytes: int) -> Any:
+    """``value`` with every tensor lying in the block at address ``base`` replaced by its
+    :class:`_Ref` (dicts and lists are walked; anything else is pickled as it is)."""
+    if isinstance(value, dict):
+        return {k: _skeleton(v, base, nbytes) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_skeleton(v, base, nbytes) for v in value]
+    if isinstance(value, torch.Tensor) and value.device.type == "cpu" and value.numel():
+        try:
+            dtype = _numpy_dtype(value.dtype)
+        except TypeError:  # no numpy equivalent (bfloat16): torch pickles it
+            return value
+        start = value.data_ptr() - base
+        end = start + _extent(tuple(value.shape), value.stride()) * dtype.itemsize
+        if _HEADER <= start and end <= nbytes and min(value.stride()) >= 0:
+            return _Ref(start, tuple(value.shape), tuple(value.stride()), dtype)
+    return value
+
+
+_NUMPY_DTYPES: dict[torch.dtype, np.dtype] = {}
+
+
+def _numpy_dtype(dtype: torch.dtype) -> np.dtype:
+    d = _NUMPY_DTYPES.get(dtype)
+    if d is None:  # raises TypeError for the dtypes numpy does not have
+        d = _NUMPY_DTYPES[dtype] = torch.empty(0, dtype=dtype).numpy().dtype
+    return d
+
+
+def _rebuild(fd: Any, nbytes: int, skeleton: dict[str, Any]) -> dict[str, Any]:
+    """The main process's side of a pooled batch: map the block (the worker's file, its
+    descriptor passed over a socket), make the tensors views of it, and count the batch
+    released once the last of them is gone (then the worker may reuse the block)."""
+    handle = fd.detach()
+    try:
+        block = mmap.mmap(handle, nbytes)
+    finally:
+        os.close(handle)
+    arr = np.frombuffer(block, np.uint8)  # the tensors hold it; gone with the last of them
+    weakref.finalize(arr, _release, block).atexit = False
+    whole = torch.from_numpy(arr)
+
+    def fill(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: fill(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [fill(v) for v in value]
+        return _tensor_at(whole, value) if isinstance(value, _Ref) else value
+
+    return fill(skeleton)
+
+
+def _release(block: mmap.mmap) -> None:
+    (released,) = struct.unpack_from("q", block, 8)
+    struct.pack_into("q", block, 8, released + 1)
+
+
+class _PooledBatch(dict):
+    """A batch made in a worker whose tensors are views of one :class:`_PoolBlock`; pickled
+    (to the main process) as the block's file descriptor and where each tensor lies in it,
+    and unpickled as a plain dict (:func:`_rebuild`)."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        block: _PoolBlock = self._block  # type: ignore[attr-defined]
+        skeleton = _skeleton(dict(self), self._base, block.nbytes)  # type: ignore[attr-defined]
+        block.mark_sent()
+        return _rebuild, (multiprocessing.reduction.DupFd(block.fd), block.nbytes, skeleton)
 
 
 class _Outputs:
@@ -111,13 +303,29 @@ class _Outputs:
     def array(self, out: dict[str, Any], key: str, value: np.ndarray) -> None:
         self.add(out, key, value.shape, value.dtype, lambda dst: np.copyto(dst, value))
 
-    def finish(self) -> None:
+    def finish(self) -> tuple[_PoolBlock, int] | None:
+        """Allocate and fill; inside a worker, returns the pooled block the arrays are views
+        of and its address (None elsewhere, or with torch's allocator as the fallback)."""
         shared = torch.utils.data.get_worker_info() is not None
         offsets, total = [], 0
         for _, _, shape, dtype, _ in self.jobs:
             _torch_dtype(dtype)
             offsets.append(total)
             total += -(-int(np.prod(shape, dtype=np.int64)) * dtype.itemsize // _ALIGN) * _ALIGN
+        pool = _pool() if shared and total else None
+        if pool is not None:
+            block = pool.take(_HEADER + total)
+            whole = block.view()
+            for (out, key, shape, dtype, fill), offset in zip(self.jobs, offsets, strict=True):
+                if 0 in shape:
+                    t = torch.from_numpy(np.empty(shape, dtype))
+                else:
+                    start = _HEADER + offset
+                    size = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+                    t = whole[start:start + size].view(_torch_dtype(dtype)).view(shape)
+                fill(t.numpy())
+                out[key] = t
+            return block, whole.data_ptr()
         storage = _shared_block(total) if shared and total else None
         for (out, key, shape, dtype, fill), offset in zip(self.jobs, offsets, strict=True):
             if storage is None or 0 in shape:  # (empty: numpy's strides, nothing to share)
@@ -130,6 +338,7 @@ class _Outputs:
                        torch.empty(shape, dtype=torch.int8, device="meta").stride())
                 fill(t.numpy())
                 out[key] = t
+        return None
 
 
 def _collate(batch: Sequence[dict[str, Any]], pad: bool, outs: _Outputs) -> dict[str, Any]:
@@ -190,8 +399,12 @@ def _collate_batch(batch: Sequence[dict[str, Any]], pad: bool) -> dict[str, Any]
         raise ValueError("cannot collate an empty batch")
     outs = _Outputs()
     out = _collate(batch, pad, outs)
-    outs.finish()
-    return out
+    pooled = outs.finish()
+    if pooled is None:
+        return out
+    shared = _PooledBatch(out)
+    shared._block, shared._base = pooled
+    return shared
 
 
 def collate(batch: Sequence[dict[str, Any]]) -> dict[str, Any]:
