@@ -30,6 +30,7 @@ them is.
 
 from __future__ import annotations
 
+import math
 import mmap
 import multiprocessing.reduction
 import os
@@ -62,7 +63,12 @@ def key_group(key: str) -> str | None:
     return None
 
 
+_UINT16 = np.dtype(np.uint16)
+
+
 def _np(a: Any) -> np.ndarray:
+    if type(a) is np.ndarray and a.dtype != _UINT16:  # the common case, without the calls
+        return a
     arr = a.numpy() if isinstance(a, torch.Tensor) else np.asarray(a)
     return arr.astype(np.int32) if arr.dtype == np.uint16 else arr
 
@@ -311,7 +317,7 @@ class _Outputs:
         for _, _, shape, dtype, _ in self.jobs:
             _torch_dtype(dtype)
             offsets.append(total)
-            total += -(-int(np.prod(shape, dtype=np.int64)) * dtype.itemsize // _ALIGN) * _ALIGN
+            total += -(-math.prod(shape) * dtype.itemsize // _ALIGN) * _ALIGN
         pool = _pool() if shared and total else None
         if pool is not None:
             block = pool.take(_HEADER + total)
@@ -321,7 +327,7 @@ class _Outputs:
                     t = torch.from_numpy(np.empty(shape, dtype))
                 else:
                     start = _HEADER + offset
-                    size = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+                    size = math.prod(shape) * dtype.itemsize
                     t = whole[start:start + size].view(_torch_dtype(dtype)).view(shape)
                 fill(t.numpy())
                 out[key] = t

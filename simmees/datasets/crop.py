@@ -142,17 +142,18 @@ def _roi(meta: np.ndarray, T_cw: np.ndarray, K: np.ndarray, boxes: np.ndarray,
 
 
 def crop_pixels(padded: np.ndarray, mask: np.ndarray, K: np.ndarray, cam_pose: np.ndarray,
-                boxes: np.ndarray, meta: np.ndarray, grid: np.ndarray) -> np.ndarray:
+                boxes: np.ndarray, meta: np.ndarray, grid: np.ndarray,
+                T_cw: np.ndarray | None = None) -> np.ndarray:
     """Sorted (n,) int64 flat indices into ``padded`` (the layout of
     :func:`~simmees.datasets.pointcloud.pad_depth`) of the pixels that have a return and pass
     the crop (module docstring; ``mask`` (h, w) the instance mask, ``K`` / ``cam_pose``
     (T_world_camera) of the frame, ``boxes`` (K, 4) its 2-D boxes, ``meta`` / ``grid`` from
-    :func:`crop_tables`)."""
+    :func:`crop_tables`; ``T_cw`` the inverse of ``cam_pose`` when the caller has it)."""
     h, w = mask.shape
     stride = padded.shape[1]
     pose = np.asarray(cam_pose, np.float64)
     K = np.asarray(K, np.float64)
-    v0, v1, u0, u1 = _roi(meta, np.linalg.inv(pose), K, boxes, (h, w))
+    v0, v1, u0, u1 = _roi(meta, np.linalg.inv(pose) if T_cw is None else T_cw, K, boxes, (h, w))
     if v0 >= v1 or u0 >= u1:
         return np.zeros(0, np.int64)
     d = padded[1 + v0:1 + v1, u0:u1]
@@ -161,34 +162,32 @@ def crop_pixels(padded: np.ndarray, mask: np.ndarray, K: np.ndarray, cam_pose: n
     rv = (np.arange(v0, v1) - K[1, 2]) / K[1, 1]
     c = meta[_CELL]
 
-    def coord(k: int, origin: float, scale: float) -> np.ndarray:
-        """(world coordinate k − origin) * scale per ROI pixel, float32."""
-        a = (R[k, 0] * ru * scale).astype(np.float32)
-        b = ((R[k, 1] * rv + R[k, 2]) * scale).astype(np.float32)
-        out = np.add.outer(b, a)
-        out *= d
-        out += np.float32((t[k] - origin) * scale)
-        return out
+    def cell(k: int, origin: float, n: int) -> np.ndarray:
+        """Framed-grid index along world axis k per ROI pixel (int32): cell i at i + 1, and
+        everything outside the grid on its border (0 or n - 1, both "drop"): truncation sends
+        (-1, 0) to 0, and below that the negative values, as uint32, are clipped to n - 1."""
+        a = (R[k, 0] * ru / c).astype(np.float32)
+        b = ((R[k, 1] * rv + R[k, 2]) / c).astype(np.float32)
+        g = np.add.outer(b, a)
+        g *= d
+        g += np.float32((t[k] - origin) / c + 1.0)
+        ik = g.astype(np.int32).view(np.uint32)
+        np.minimum(ik, np.uint32(n - 1), out=ik)
+        return ik.view(np.int32)
 
-    # ground: on a kept cell of the framed grid (cell i at index i + 1; truncation and the
-    # clip send everything outside to the border, which is "drop")
+    # ground: on a kept cell of the framed grid, with a return, not an object pixel
     nx, ny = grid.shape
-    flat = np.zeros(d.shape, np.int32)
-    for k, origin, n, step in ((0, meta[_X0], nx, ny), (1, meta[_Y0], ny, 1)):
-        g = coord(k, origin, 1.0 / c)
-        g += np.float32(1.0)
-        np.maximum(g, np.float32(0), out=g)
-        np.minimum(g, np.float32(n - 1), out=g)
-        ik = g.astype(np.int32)
-        if step != 1:
-            ik *= np.int32(step)
-        flat += ik
-    keep = grid.ravel().take(flat).astype(bool)
-    keep &= d > 0
-    obj = mask[v0:v1, u0:u1] > 0
+    flat = cell(0, meta[_X0], nx)
+    flat *= np.int32(ny)
+    flat += cell(1, meta[_Y0], ny)
+    keep = grid.ravel().take(flat).view(bool)
+    has = d > 0
+    obj = mask[v0:v1, u0:u1] != 0
+    keep &= has
     keep &= ~obj
     # objects: inside the box, checked on the object pixels only
-    r, q = np.nonzero(obj & (d > 0))
+    obj &= has
+    r, q = np.nonzero(obj)
     if len(r):
         z = d[r, q].astype(np.float64)
         x = (ru[q] * R[0, 0] + rv[r] * R[0, 1] + R[0, 2]) * z + t[0]
@@ -197,5 +196,6 @@ def crop_pixels(padded: np.ndarray, mask: np.ndarray, K: np.ndarray, cam_pose: n
         box = meta[_HALF]
         ok = (np.abs(x) <= box) & (np.abs(y) <= box) & (zw >= meta[_ZLO]) & (zw <= meta[_ZHI])
         keep[r[ok], q[ok]] = True
-    rr, cc = np.nonzero(keep)
-    return (rr + (1 + v0)).astype(np.int64) * stride + (cc + u0)
+    i = np.flatnonzero(keep)
+    rr, cc = np.divmod(i, u1 - u0)
+    return (rr + (1 + v0)) * stride + (cc + u0)

@@ -30,13 +30,15 @@ from simmees.datasets.dense import DEFAULT_DENSE, DenseLabels, jaw_classes
 from simmees.datasets.format import scene_filename
 from simmees.pinhole import backproject
 
-__all__ = ["backproject", "resample_indices", "pixel_normals", "frame_cloud", "pad_depth",
-           "padded_cloud", "PointCloudDataset"]
+__all__ = ["backproject", "resample_indices", "rigid_inverse", "pixel_normals", "frame_cloud",
+           "pad_depth", "padded_cloud", "PointCloudDataset"]
 
 MAX_JUMP = 0.1
 #: key of :func:`padded_cloud`'s output holding (unique points, their instances, index) when
 #: pixels repeat; the datasets compute per-point labels on the unique points and pop it
 UNIQUE = "_unique"
+#: key holding T_camera_world (float64) between :meth:`PointCloudDataset._cloud` and ``_finish``
+_T_CW = "_T_cw"
 
 
 def resample_indices(num_valid: int, num_points: int, rng: np.random.Generator) -> np.ndarray:
@@ -45,8 +47,22 @@ def resample_indices(num_valid: int, num_points: int, rng: np.random.Generator) 
         raise ValueError("no pixel with a depth return to sample points from")
     if num_valid >= num_points:
         return rng.choice(num_valid, size=num_points, replace=False)
-    extra = rng.integers(0, num_valid, size=num_points - num_valid)
-    return rng.permutation(np.concatenate([np.arange(num_valid), extra]))
+    out = np.empty(num_points, np.int64)
+    out[:num_valid] = np.arange(num_valid)
+    out[num_valid:] = rng.integers(0, num_valid, size=num_points - num_valid)
+    rng.shuffle(out)  # what rng.permutation does, without its copy (the same draws)
+    return out
+
+
+def rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """(4, 4) float64 inverse of the rigid transform ``T`` (R^T, -R^T t)."""
+    T = np.asarray(T, np.float64)
+    out = np.zeros((4, 4))
+    Rt = T[:3, :3].T
+    out[:3, :3] = Rt
+    out[:3, 3] = -(Rt @ T[:3, 3])
+    out[3, 3] = 1.0
+    return out
 
 
 def pad_depth(depth: np.ndarray) -> np.ndarray:
@@ -284,10 +300,11 @@ class PointCloudDataset(SceneFrameDataset):
         mask = self._frame(src, "instance_mask", frame)
         rgb = self._frame(src, "rgb", frame) if self.colors else None
         pixels = None
+        T_cw = rigid_inverse(cam_pose)
         if self.crop is not None:
             meta, grid = crop_tables(src, self.crop, self.workspace_half_extent)
             pixels = crop_pixels(depth, mask, K, cam_pose, src.array("frames/boxes_2d")[frame],
-                                 meta, grid)
+                                 meta, grid, T_cw=T_cw)
         try:
             sample: dict[str, Any] = padded_cloud(
                 depth, K, mask, self.num_points, self.rng(index, 0), rgb=rgb,
@@ -300,7 +317,8 @@ class PointCloudDataset(SceneFrameDataset):
         sample["cam_pose"] = cam_pose.astype(np.float32)
         vis = src.array("frames/visible_pixels")[frame]
         visible = np.flatnonzero(vis >= max(1, self.min_visible_pixels)).astype(np.int32) + 1
-        return sample, src, visible, np.linalg.inv(cam_pose)
+        sample[_T_CW] = T_cw
+        return sample, src, visible, T_cw
 
     @staticmethod
     def _per_point(sample: dict[str, Any], fn: Any, *args: Any) -> dict[str, np.ndarray]:
@@ -319,10 +337,11 @@ class PointCloudDataset(SceneFrameDataset):
         ``jaws`` (None = the sample itself, else ``sample["end_effectors"][name]`` -> gripper),
         in the camera frame of the transformed sample."""
         sample.pop(UNIQUE, None)
+        T_cw = sample.pop(_T_CW, None)
         sample = super()._finish(sample, index)
         if src is None or self.dense_labels is None or not jaws or not isinstance(sample, dict):
             return sample
-        T = np.linalg.inv(np.asarray(sample["cam_pose"], np.float64))
+        T = T_cw if T_cw is not None else rigid_inverse(sample["cam_pose"])
         if "transform" in sample:
             T = np.asarray(sample["transform"], np.float64) @ T
         for where, name in jaws.items():
