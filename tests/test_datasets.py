@@ -396,25 +396,25 @@ def test_pooled_blocks_are_reused_only_once_both_sides_are_done(root, monkeypatc
     samples = [SimGraspDataset(root, num_points=300)[i] for i in range(2)]
     monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
     monkeypatch.setattr(collate_module, "_POOL", None)
-    first = collate(samples)
-    block = first._block
-    got = pickle.loads(ForkingPickler.dumps(first))  # the main process's copy
-    del first
-    gc.collect()
-    second = collate(samples)  # the main process still holds the first batch: a new block
-    assert second._block is not block
-    before = got["points"].clone()
-    second["points"].fill_(7.0)
-    assert torch.equal(got["points"], before)
-    keep = got["point_instance"]  # one tensor keeps the whole batch
-    del got, second
-    gc.collect()
-    assert collate(samples)._block is not block
-    del keep
-    gc.collect()
-    third = collate(samples)
-    assert third._block is block and len(collate_module._POOL.blocks) <= 2
-    assert third["points"].data_ptr() != 0
+    gc.disable()  # references alone must free a block (a cycle kept it until a collection)
+    try:
+        first = collate(samples)
+        block = first._block
+        got = pickle.loads(ForkingPickler.dumps(first))  # the main process's copy
+        del first
+        second = collate(samples)  # the main process still holds the first batch: a new block
+        assert second._block is not block
+        before = got["points"].clone()
+        second["points"].fill_(7.0)
+        assert torch.equal(got["points"], before)
+        keep = got["point_instance"]  # one tensor keeps the whole batch
+        del got, second
+        assert collate(samples)._block is not block
+        del keep
+        third = collate(samples)
+        assert third._block is block and len(collate_module._POOL.blocks) <= 2
+    finally:
+        gc.enable()
 
 
 def test_workers_give_identical_batches(root):

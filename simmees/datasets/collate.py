@@ -249,16 +249,18 @@ def _rebuild(fd: Any, nbytes: int, skeleton: dict[str, Any]) -> dict[str, Any]:
         os.close(handle)
     arr = np.frombuffer(block, np.uint8)  # the tensors hold it; gone with the last of them
     weakref.finalize(arr, _release, block).atexit = False
-    whole = torch.from_numpy(arr)
+    return _fill(skeleton, torch.from_numpy(arr))
 
-    def fill(value: Any) -> Any:
-        if isinstance(value, dict):
-            return {k: fill(v) for k, v in value.items()}
-        if isinstance(value, list):
-            return [fill(v) for v in value]
-        return _tensor_at(whole, value) if isinstance(value, _Ref) else value
 
-    return fill(skeleton)
+def _fill(value: Any, whole: torch.Tensor) -> Any:
+    """``value`` with each :class:`_Ref` replaced by its view of ``whole`` (a module-level
+    function, not a closure: a recursive closure is a reference cycle, which would keep the
+    block mapped, and the worker from reusing it, until the garbage collector runs)."""
+    if isinstance(value, dict):
+        return {k: _fill(v, whole) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_fill(v, whole) for v in value]
+    return _tensor_at(whole, value) if isinstance(value, _Ref) else value
 
 
 def _release(block: mmap.mmap) -> None:
