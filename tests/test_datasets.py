@@ -253,6 +253,11 @@ def test_scene_array_cache_is_bounded_and_changes_no_value(root):
             assert _same_sample(cached[i], ref) and _same_sample(small[i], ref)
             assert small._cache.nbytes <= 3000
     assert len(uncached._cache) == 0 and cached._cache.hits > cached._cache.misses > 0
+    # the crop's pixels of each frame are among them (the same for every sample of a frame)
+    crop_keys = {(k[0], k[2][1]) for k in cached._cache._arrays
+                 if k[1] == "derived" and k[2][0] == "crop pixels"}
+    assert crop_keys == set(zip(cached._scene_of.tolist(), cached._frame_of.tolist(),
+                                strict=True))
     assert 0 < len(small._cache) < len(cached._cache)
     assert all(not a.flags.writeable for a in cached._cache._arrays.values())
     s = cached[0]  # what a sample holds is its own: writing it changes no later sample

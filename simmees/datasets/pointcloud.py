@@ -303,8 +303,14 @@ class PointCloudDataset(SceneFrameDataset):
         T_cw = rigid_inverse(cam_pose)
         if self.crop is not None:
             meta, grid = crop_tables(src, self.crop, self.workspace_half_extent)
-            pixels = crop_pixels(depth, mask, K, cam_pose, src.array("frames/boxes_2d")[frame],
-                                 meta, grid, T_cw=T_cw)
+
+            def kept() -> np.ndarray:  # int32: half the cache memory of the int64 indices
+                return crop_pixels(depth, mask, K, cam_pose, src.array("frames/boxes_2d")[frame],
+                                   meta, grid, T_cw=T_cw).astype(np.int32)
+
+            # the same pixels for every sample of the frame: cached like the scene's arrays
+            pixels = src.derived(("crop pixels", frame, self.crop, self.workspace_half_extent),
+                                 kept).astype(np.int64)
         try:
             sample: dict[str, Any] = padded_cloud(
                 depth, K, mask, self.num_points, self.rng(index, 0), rgb=rgb,
