@@ -534,3 +534,26 @@ def test_verify_accepts_regenerated_splits_and_catches_broken_ones(root, tmp_pat
     train = (copy / "splits" / "train.txt").read_text()
     (copy / "splits" / "val.txt").write_text(train)  # the same scenes in two splits
     assert any("more than one split" in p for p in verify_dataset(copy).problems)
+
+
+def test_read_frame_matches_h5py_for_every_layout(root):
+    from simmees.datasets.base import CachedFile
+
+    f = CachedFile(root / "scenes" / scene_filename(0))
+    try:
+        for key in ("depth", "instance_mask", "rgb"):
+            path = f"frames/{key}"
+            ref = f.file[path]
+            n, shape = ref.shape[0], ref.shape[1:]
+            padded = np.full((shape[0] + 2, shape[1] + 1, *shape[2:]), 9, ref.dtype)
+            plain = np.empty(shape, ref.dtype)
+            for frame in [*range(n), *reversed(range(n))]:  # the spaces are reused
+                assert np.array_equal(f.read_frame(path, frame), ref[frame])
+                assert np.array_equal(f.read_frame(path, frame, plain), ref[frame])
+                f.read_frame(path, frame, padded, (1, 0) + (0,) * (len(shape) - 2))
+                assert np.array_equal(padded[1:-1, :-1], ref[frame])
+                assert (padded[0] == 9).all() and (padded[:, -1] == 9).all()
+            with pytest.raises(IndexError):
+                f.read_frame(path, n)
+    finally:
+        f.close()

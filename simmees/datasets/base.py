@@ -95,6 +95,8 @@ class CachedFile:
         self.file = h5py.File(path, "r")
         self._ds: dict[str, h5py.Dataset] = {}
         self._keys: dict[str, list[str]] = {}
+        self._shapes: dict[str, tuple[int, tuple[int, ...]]] = {}
+        self._spaces = threading.local()
 
     def dataset(self, path: str) -> h5py.Dataset:
         ds = self._ds.get(path)
@@ -117,7 +119,7 @@ class CachedFile:
         a padded buffer); returns ``out``. The same values as ``file[path][frame]``, without
         h5py's selection parsing."""
         ds = self.dataset(path)
-        n, shape = ds.shape[0], tuple(ds.shape[1:])
+        n, shape = self._shape(path, ds)
         if not 0 <= frame < n:
             raise IndexError(f"frame {frame} out of range for {path!r} with {n} frames")
         if not shape or 0 in shape:  # nothing for the low-level path to win
@@ -131,14 +133,28 @@ class CachedFile:
             out = np.empty(shape, ds.dtype)
         if not out.flags.c_contiguous or out.dtype != ds.dtype:
             raise ValueError("out must be a C-contiguous array of the dataset's dtype")
-        fspace = ds.id.get_space()
+        # the file and memory spaces, made once per thread, path and buffer layout (making
+        # them costs about as much as decompressing a mask)
+        spaces = self._spaces.__dict__
+        key = (path, out.shape, None if at is None else tuple(at))
+        pair = spaces.get(key)
+        if pair is None:
+            mspace = h5s.create_simple(out.shape)
+            if at is not None or out.shape != shape:
+                start = tuple(at) if at is not None else (0,) * out.ndim
+                mspace.select_hyperslab(start, shape)
+            pair = spaces[key] = (ds.id.get_space(), mspace)
+        fspace, mspace = pair
         fspace.select_hyperslab((frame,) + (0,) * len(shape), (1, *shape))
-        mspace = h5s.create_simple(out.shape)
-        if at is not None or out.shape != shape:
-            start = tuple(at) if at is not None else (0,) * out.ndim
-            mspace.select_hyperslab(start, shape)
         ds.id.read(mspace, fspace, out)
         return out
+
+    def _shape(self, path: str, ds: h5py.Dataset) -> tuple[int, tuple[int, ...]]:
+        """(frames, frame shape) of the (F, ...) dataset ``path``."""
+        got = self._shapes.get(path)
+        if got is None:
+            got = self._shapes[path] = (int(ds.shape[0]), tuple(ds.shape[1:]))
+        return got
 
     def keys(self, path: str) -> list[str]:
         """Sorted member names of group ``path``."""
@@ -149,6 +165,7 @@ class CachedFile:
 
     def close(self) -> None:
         self._ds.clear()
+        self._spaces = threading.local()
         self.file.close()
 
 
@@ -247,8 +264,9 @@ class SceneFrameDataset(torch.utils.data.Dataset):
         skip_incomplete: drop scenes of the split that are not complete (with a warning) instead
             of raising :class:`DatasetNotFoundError`.
         max_open_files: HDF5 handles kept open per process (least recently used are closed).
-        cache_bytes: bytes of per-scene arrays (camera, visibility, candidates, verdicts) kept
-            per process (:class:`ArrayCache`; 0 reads them from the file for every sample).
+        cache_bytes: bytes of per-scene arrays (camera, visibility, candidates, verdicts, the
+            tables derived from them) and per-frame crop pixels kept per process
+            (:class:`ArrayCache`; 0 reads / computes them for every sample).
     """
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
