@@ -422,6 +422,17 @@ def test_pooled_blocks_are_reused_only_once_both_sides_are_done(root, monkeypatc
         gc.enable()
 
 
+def test_a_large_batch_does_not_keep_its_block(root, monkeypatch):
+    samples = [SimGraspDataset(root, num_points=300)[i] for i in range(2)]
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    monkeypatch.setattr(collate_module, "_POOL", None)
+    big = collate(samples * 100)  # a much larger batch than the others: a block of its own
+    assert max(b.nbytes for b in collate_module._POOL.blocks) > 2 ** 21
+    del big
+    collate(samples)  # closed once free, when a far smaller batch comes
+    assert max(b.nbytes for b in collate_module._POOL.blocks) < 2 ** 20
+
+
 def test_workers_give_identical_batches(root):
     ds = SimMEESDataset(root, num_points=256, point_labels=True,
                         transforms=Compose([RandomSE3Vertical(), Jitter()]))

@@ -24,8 +24,11 @@ zeros and ``<group>_mask`` (B, max M) bool marks the real rows. Every other arra
 (B, ...); ``meta`` becomes a list of dicts; nested dicts (``end_effectors``) are collated per
 entry the same way. Arrays become torch tensors (uint16 -> int32). Inside a DataLoader worker
 the tensors of one batch are views of one shared-memory block (one file descriptor per batch
-crosses to the main process instead of one per tensor); the block is freed when the last of
-them is.
+crosses to the main process instead of one per tensor), taken from the worker's pool of
+``memfd`` blocks (Linux) and written again only once the worker's views and the main process's
+batch are gone (:class:`_PoolBlock`: fresh shared memory costs a page fault per 4 KiB on first
+write, more than the copy); without ``os.memfd_create``, from torch's shared-memory allocator
+per batch.
 """
 
 from __future__ import annotations
@@ -152,24 +155,28 @@ class _BlockPool:
 
     def take(self, nbytes: int) -> _PoolBlock:
         """A free block of at least ``nbytes`` (the smallest one), or a new one (12.5 % and a
-        page of slack, so batches of slightly different sizes reuse it); free blocks beyond
-        :data:`MAX_POOLED` or too small for this batch are closed when a new one is made."""
+        page of slack, so batches of slightly different sizes reuse it). Free blocks too small
+        for this batch, more than 4 times its size, or beyond :data:`MAX_POOLED` blocks are
+        closed (so one large batch does not keep its memory for good)."""
         free = [b for b in self.blocks if b.free()]
-        fits = [b for b in free if b.nbytes >= nbytes]
+        fits = [b for b in free if nbytes <= b.nbytes <= 4 * nbytes + (1 << 20)]
+        for b in free:
+            if b.nbytes < nbytes or b.nbytes > 4 * nbytes + (1 << 20):
+                self._close(b)
         if fits:
             return min(fits, key=lambda b: b.nbytes)
-        for b in free:  # too small for this batch: make room for the new one
-            self.blocks.remove(b)
-            b.close()
         block = _PoolBlock(-(-(nbytes + nbytes // 8 + 4096) // 4096) * 4096)
         self.blocks.append(block)
         while len(self.blocks) > MAX_POOLED:
             idle = [b for b in self.blocks if b.free() and b is not block]
             if not idle:
                 break
-            self.blocks.remove(idle[0])
-            idle[0].close()
+            self._close(idle[0])
         return block
+
+    def _close(self, block: _PoolBlock) -> None:
+        self.blocks.remove(block)
+        block.close()
 
 
 _POOL: _BlockPool | None = None
