@@ -361,6 +361,13 @@ def _tensors(b):
             yield v
 
 
+def _in_one_block(ts):
+    """The tensors' memory is one 64-byte-aligned run (views of one batch block)."""
+    lo = min(t.data_ptr() for t in ts)
+    hi = max(t.data_ptr() + t.nbytes for t in ts)
+    return hi - lo <= sum(-(-t.nbytes // 64) * 64 for t in ts)
+
+
 def _same_tensors(p, s):
     tp, ts = list(_tensors(p)), list(_tensors(s))
     assert list(p) == list(s) and len(tp) == len(ts)
@@ -382,11 +389,12 @@ def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch, pool
     for p, s in zip(plain, shared, strict=True):
         tp, ts = _same_tensors(p, s)
         full = [t for t in ts if t.numel()]
-        assert len({t.untyped_storage().data_ptr() for t in full}) == 1
         assert not any(t.is_shared() for t in tp)
         if not pooled:
+            assert len({t.untyped_storage().data_ptr() for t in full}) == 1
             assert all(t.is_shared() for t in full) and type(s) is dict
             continue
+        assert _in_one_block(full)
         # one memfd block: pickled for the main process as its descriptor plus the layout
         assert isinstance(s, collate_module._PooledBatch)
         data = ForkingPickler.dumps(s)
@@ -394,7 +402,14 @@ def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch, pool
         got = pickle.loads(data)
         assert type(got) is dict
         _, tg = _same_tensors(p, got)
-        assert len({t.untyped_storage().data_ptr() for t in tg if t.numel()}) == 1
+        assert _in_one_block([t for t in tg if t.numel()])
+    # a view a user's collate_fn makes of a batch tensor crosses as a view too
+    s = shared[0]
+    s["points_t"] = s["points"].transpose(1, 2)
+    s["points_2"] = s["points"][:, ::2]
+    got = pickle.loads(ForkingPickler.dumps(s))
+    for key in ("points_t", "points_2"):
+        assert torch.equal(got[key], s[key]) and got[key].stride() == s[key].stride()
 
 
 def test_pooled_blocks_are_reused_only_once_both_sides_are_done(root, monkeypatch):
@@ -445,8 +460,7 @@ def test_workers_give_identical_batches(root):
             assert not ds._files  # the workers opened their own handles, the parent none
             assert len(ds._cache) == 0
             # every tensor of a batch a view of one block from the worker (one mapping)
-            ptrs = {t.untyped_storage().data_ptr() for t in _tensors(out[0][0]) if t.numel()}
-            assert len(ptrs) == 1
+            assert _in_one_block([t for t in _tensors(out[0][0]) if t.numel()])
     assert len(out[0]) == len(out[1]) == (len(ds) + 1) // 2 > 0
 
     def same(x, y):

@@ -126,13 +126,14 @@ class _PoolBlock:
         sent, released = struct.unpack_from("qq", self.map, 0)
         return self.views == 0 and sent == released
 
-    def view(self) -> torch.Tensor:
-        """The block as a uint8 tensor for one batch (its tensors are views of it); the block
-        counts as used by the worker until the last of them is gone."""
+    def view(self) -> np.ndarray:
+        """The block as a uint8 array for one batch (its tensors are views of it: numpy views,
+        cheaper to make than torch's); the block counts as used by the worker until the last
+        of them is gone."""
         arr = np.frombuffer(self.map, np.uint8)  # a new array per batch: the tensors hold it
         self.views += 1
         weakref.finalize(arr, self._view_done).atexit = False
-        return torch.from_numpy(arr)
+        return arr
 
     def _view_done(self) -> None:
         self.views -= 1
@@ -210,10 +211,29 @@ def _extent(shape: tuple[int, ...], stride: tuple[int, ...]) -> int:
     return 1 + sum((n - 1) * s for n, s in zip(shape, stride, strict=True))
 
 
-def _tensor_at(block: torch.Tensor, ref: _Ref) -> torch.Tensor:
-    """The tensor ``ref`` describes, a view of the uint8 tensor ``block``."""
+def _view_at(block: np.ndarray, offset: int, shape: tuple[int, ...],
+             dtype: np.dtype) -> torch.Tensor:
+    """A C-contiguous (``shape``, ``dtype``) tensor over ``block[offset:]`` (uint8 array)."""
+    end = offset + math.prod(shape) * dtype.itemsize
+    return torch.from_numpy(block[offset:end].view(dtype).reshape(shape))
+
+
+def _contiguous_strides(shape: tuple[int, ...]) -> tuple[int, ...]:
+    """Element strides of a C-contiguous tensor of ``shape`` (torch's rule)."""
+    out, step = [], 1
+    for n in reversed(shape):
+        out.append(step)
+        step *= max(n, 1)
+    return tuple(reversed(out))
+
+
+def _tensor_at(block: np.ndarray, ref: _Ref) -> torch.Tensor:
+    """The tensor ``ref`` describes, a view of the uint8 array ``block``."""
+    if ref.stride == _contiguous_strides(ref.shape):
+        return _view_at(block, ref.offset, ref.shape, ref.dtype)
     end = ref.offset + _extent(ref.shape, ref.stride) * ref.dtype.itemsize
-    return block[ref.offset:end].view(_torch_dtype(ref.dtype)).as_strided(ref.shape, ref.stride)
+    flat = torch.from_numpy(block[ref.offset:end].view(ref.dtype))
+    return flat.as_strided(ref.shape, ref.stride)
 
 
 def _skeleton(value: Any, base: int, nbytes: int) -> Any:
@@ -256,10 +276,10 @@ def _rebuild(fd: Any, nbytes: int, skeleton: dict[str, Any]) -> dict[str, Any]:
         os.close(handle)
     arr = np.frombuffer(block, np.uint8)  # the tensors hold it; gone with the last of them
     weakref.finalize(arr, _release, block).atexit = False
-    return _fill(skeleton, torch.from_numpy(arr))
+    return _fill(skeleton, arr)
 
 
-def _fill(value: Any, whole: torch.Tensor) -> Any:
+def _fill(value: Any, whole: np.ndarray) -> Any:
     """``value`` with each :class:`_Ref` replaced by its view of ``whole`` (a module-level
     function, not a closure: a recursive closure is a reference cycle, which would keep the
     block mapped, and the worker from reusing it, until the garbage collector runs)."""
@@ -332,15 +352,11 @@ class _Outputs:
             block = pool.take(_HEADER + total)
             whole = block.view()
             for (out, key, shape, dtype, fill), offset in zip(self.jobs, offsets, strict=True):
-                if 0 in shape:
-                    t = torch.from_numpy(np.empty(shape, dtype))
-                else:
-                    start = _HEADER + offset
-                    size = math.prod(shape) * dtype.itemsize
-                    t = whole[start:start + size].view(_torch_dtype(dtype)).view(shape)
+                t = (torch.from_numpy(np.empty(shape, dtype)) if 0 in shape else
+                     _view_at(whole, _HEADER + offset, shape, dtype))
                 fill(t.numpy())
                 out[key] = t
-            return block, whole.data_ptr()
+            return block, whole.ctypes.data
         storage = _shared_block(total) if shared and total else None
         for (out, key, shape, dtype, fill), offset in zip(self.jobs, offsets, strict=True):
             if storage is None or 0 in shape:  # (empty: numpy's strides, nothing to share)
