@@ -30,15 +30,16 @@ def root(tiny_dataset):
 
 @pytest.fixture(scope="module")
 def labelled_root(tmp_path_factory):
-    """The tiny dataset drawn with seed 3: its robotiq positives are seen by the frames (the
-    shared seed-0 one has 4 positives, none in view, since the collision shapes changed)."""
+    """The tiny dataset drawn with seed 4: its robotiq positives are seen by the frames (298
+    labelled points; the shared seed-0 one has none in view since the collision shapes changed,
+    nor has seed 3 since they were merged — a different seed changes nothing else here)."""
     from tiny_config import tiny_toml
 
     from simmees.cli import main
 
     base = tmp_path_factory.mktemp("labelled")
     cfg = base / "tiny.toml"
-    cfg.write_text(tiny_toml().replace('preset = "demo"', 'preset = "demo"\nseed = 3'))
+    cfg.write_text(tiny_toml().replace('preset = "demo"', 'preset = "demo"\nseed = 4'))
     assert main(["-q", "generate", "--config", str(cfg), "--out", str(base / "data"),
                  "--scenes", "3", "--workers", "1"]) == 0
     return base / "data"
