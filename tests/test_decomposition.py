@@ -105,7 +105,8 @@ def test_merge_pieces_joins_what_costs_no_shape():
     assert len(merged) == 1
     assert merged[0].volume == pytest.approx(box.volume, rel=1e-6)
 
-    arm_x, arm_y = _box((0.1, 0.02, 0.02), (0.05, 0.01, 0)), _box((0.02, 0.1, 0.02), (0.01, 0.05, 0))
+    arm_x = _box((0.1, 0.02, 0.02), (0.05, 0.01, 0))
+    arm_y = _box((0.02, 0.1, 0.02), (0.01, 0.05, 0))
     ell = trimesh.boolean.union([arm_x, arm_y], engine="manifold")
     assert len(D.merge_pieces(ell, [arm_x, arm_y])) == 2
     forced = D.merge_pieces(ell, [arm_x, arm_y], max_pieces=1)
