@@ -310,6 +310,18 @@ class DynamicsConfig:
     #: parallel-jaw trials scale every object's mass (and inertia) by this: a uniform-density
     #: pile settled with the suction density gets the grasp density (the authors: 50 / 100)
     jaw_mass_scale: float = 1.0
+    #: parallel-jaw trials: constraint-solver iterations per step (0: ``solver_iterations``).
+    #: Bullet's solver needs more than 50 to hold a light target between fingers driven with
+    #: 60 N: below that the fingers close through thin or light parts (docs/dynamics.md,
+    #: "Finger contacts")
+    jaw_solver_iterations: int = 0
+    #: parallel-jaw trials: how a finger's and the target's Coulomb mu combine. "product"
+    #: (Bullet's rule): ``finger_friction`` x the target's mu; "average" (PhysX's default
+    #: rule): (``finger_friction`` + the target's mu) / 2. Contacts of the fingers with other
+    #: objects and every object-object contact keep Bullet's product
+    jaw_friction_combine: str = "product"
+    #: parallel-jaw trials: the fingers' (and palm's) Coulomb mu
+    finger_friction: float = 1.0
 
 
 @dataclass
@@ -404,6 +416,8 @@ RULES: dict[str, str] = {
     "dynamics.freeze_when_clear": "bool", "dynamics.jaw_trial": "enum:lift|floor_drop",
     "dynamics.floor_drop_distance": ">0", "dynamics.floor_drop_duration": ">0",
     "dynamics.floor_fall_limit": ">=0", "dynamics.jaw_mass_scale": ">0",
+    "dynamics.jaw_solver_iterations": "int>=0",
+    "dynamics.jaw_friction_combine": "enum:product|average", "dynamics.finger_friction": ">=0",
 }
 
 
@@ -690,7 +704,10 @@ _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop
                    "floor_fall_limit": 0.10, "jaw_mass_scale": 1.0,
                    # fast-path solver options, off by default (docs/dynamics.md)
                    "fast_approach_iterations": 0, "fast_closing_iterations": 0,
-                   "fast_residual_threshold": -1.0, "fast_contact_processing": -1.0}
+                   "fast_residual_threshold": -1.0, "fast_contact_processing": -1.0,
+                   # the parallel-jaw solver iterations and friction rule (docs/reproduction.md)
+                   "jaw_solver_iterations": 0, "jaw_friction_combine": "product",
+                   "finger_friction": 1.0}
 
 
 def config_hash(cfg: Config) -> str:

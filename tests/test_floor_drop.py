@@ -10,6 +10,7 @@ import pybullet as pb
 import pytest
 import trimesh
 
+from simmees.assets.end_effectors import get_end_effector
 from simmees.assets.library import ObjectLibrary
 from simmees.config import Config, DynamicsConfig, config_hash
 from simmees.generation.dynamics.floor_drop import ground_height, run_floor_drop
@@ -127,6 +128,12 @@ def test_faithful_config_and_default_hash():
     assert (d.lift_height, d.min_lift, d.move_distance) == (0.30, 0.10, 0.0)
     assert cfg.scene.friction_range == (0.0, 1.0)        # the paper's own statement is kept
     base = ablation_config()
+    # PhysX's contacts where their code sets nothing; enough solver iterations for light targets
+    assert (d.jaw_friction_combine, d.finger_friction, d.jaw_solver_iterations) == \
+        ("average", 0.5, 300)
+    assert (base.dynamics.jaw_friction_combine, base.dynamics.finger_friction,
+            base.dynamics.jaw_solver_iterations) == ("product", 1.0, 0)
+    base = ablation_config()
     assert base.dynamics.jaw_trial == "lift" and base.scene.mass_model == "calibrated"
     assert config_hash(cfg) != config_hash(base)
     # the hash of the default config is the one it had before the floor-drop fields existed
@@ -144,7 +151,8 @@ def test_faithful_config_and_default_hash():
         data.pop(k)
     for k in ("jaw_trial", "floor_drop_distance", "floor_drop_duration", "floor_fall_limit",
               "jaw_mass_scale", "fast_approach_iterations", "fast_closing_iterations",
-              "fast_residual_threshold", "fast_contact_processing"):
+              "fast_residual_threshold", "fast_contact_processing", "jaw_solver_iterations",
+              "jaw_friction_combine", "finger_friction"):
         data["dynamics"].pop(k)
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
     assert config_hash(Config()) == old.hexdigest()[:16]
@@ -165,3 +173,65 @@ def test_failure_breakdown_on_toy_trials():
     assert sum(r["trials"] for r in b["mu"].values()) == len(mass)
     with pytest.raises(ValueError):
         failure_breakdown(mass, mu[:3], reason)
+
+
+# a thin light plate standing on the ground, 2 mm thick along y (the Fetch's closing axis)
+PLATE = (0.06, 0.002, 0.08)
+PLATE_LIB = ObjectLibrary.from_meshes([trimesh.creation.box(PLATE)], names=["plate"])
+
+
+def _plate(mass: float) -> Scene:
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, PLATE[2] / 2]
+    return Scene(0, 0, [SceneInstance(1, 0, "plate", "custom", 1, 1, 1.0, mass, 0.5, T)],
+                 PLATE_LIB.fingerprint)
+
+
+def test_light_thin_plate_needs_the_jaw_solver_iterations():
+    """Bullet's solver at 50 iterations lets the 60 N fingers close through a 20 g, 2 mm plate
+    (the final opening is below the plate's thickness: the pads passed through it);
+    ``jaw_solver_iterations = 300`` stops them on its faces (opening = plate + the two 2 mm
+    pads, within 1 mm). Measured in docs/reproduction.md ("Why the faithful jaw trials
+    fail")."""
+    grasp = np.eye(4)
+    grasp[:3, 0], grasp[:3, 1] = [0, 0, -1], [0, 1, 0]
+    grasp[:3, 2] = np.cross(grasp[:3, 0], grasp[:3, 1])
+    grasp[:3, 3] = [0.0, 0.0, PLATE[2] - 0.03]
+    pads = 2 * get_end_effector("fetch").spec.pad_thickness
+    widths = {}
+    for it in (0, 300):
+        cfg = dataclasses.replace(DROP, fast=False, jaw_solver_iterations=it)
+        r = simulate_grasps(_plate(0.02), PLATE_LIB, "fetch", grasp[None], depths=[0.025],
+                            target_ids=[1], config=cfg, mode="single")
+        widths[it] = float(r.width[0])
+    assert widths[0] < PLATE[1], widths            # closed through (Bullet at 50 iterations)
+    assert abs(widths[300] - (PLATE[1] + pads)) < 0.001, widths
+
+
+@pytest.mark.parametrize("combine, mu_t, want", [("product", 0.2, 0.2), ("average", 0.2, 0.35),
+                                                  ("average", 0.9, 0.7), ("average", 0.0, 0.0)])
+def test_jaw_friction_combine(combine, mu_t, want):
+    """The finger-target contact mu (Bullet multiplies the two bodies' mu): "product" keeps
+    finger_friction x mu_t (1 x mu_t by default); "average" with finger_friction 0.5 gives
+    PhysX's (0.5 + mu_t) / 2; a frictionless target stays frictionless."""
+    from simmees.generation.dynamics.context import TrialContext
+    from simmees.generation.dynamics.gripper_body import GripperBody
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.scene.world import build_world
+
+    f = 1.0 if combine == "product" else 0.5
+    cfg = dataclasses.replace(DROP, jaw_friction_combine=combine, finger_friction=f)
+    scene = Scene(0, 0, [_inst(1, 0.3, mu_t, 0.0)], LIB.fingerprint)
+    client, _ = connect()
+    try:
+        world = build_world(client, scene, LIB)
+        g = GripperBody(client, "fetch", friction=f)
+        ctx = TrialContext(world, g, scene, LIB, cfg)
+        body = world.bodies[1]
+        assert ctx.jaw_friction(body) == pytest.approx(want)
+        for link in (-1, *g.fingers):
+            mu_f = pb.getDynamicsInfo(g.body, link, physicsClientId=client)[1]
+            assert mu_f * mu_t == pytest.approx(want)
+        ctx.close()
+    finally:
+        disconnect(client)

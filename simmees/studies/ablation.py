@@ -41,7 +41,8 @@ from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "ablation_config", "faithful_config",
+__all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "FAITHFUL_JAW_ITERATIONS",
+           "PHYSX_DEFAULT_FRICTION", "ablation_config", "faithful_config",
            "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "target_contacts",
            "variant_labels", "check_findings", "splice_doc",
            "false_positive_study", "run_ablation", "render_markdown", "AblationReport"]
@@ -98,6 +99,12 @@ def ablation_config(base: Config | None = None, scenes: int = 20) -> Config:
 #: grams against 80 g fingers closing with 60 N and pybullet's jaws squeeze them out or close
 #: through them (docs/reproduction.md, measured); PhysX holds them.
 FAITHFUL_JAW_DENSITY = 600.0
+#: constraint-solver iterations of the faithful jaw trials (Bullet's 50 let the fingers close
+#: through targets of a few tens of grams; docs/reproduction.md)
+FAITHFUL_JAW_ITERATIONS = 300
+#: the static and dynamic mu of PhysX's default material (what Isaac Sim gives a body without a
+#: physics material: the authors' code sets none)
+PHYSX_DEFAULT_FRICTION = 0.5
 
 #: the mass and friction bin edges of :func:`failure_breakdown` (kg; Coulomb mu)
 MASS_EDGES = (0.05, 0.2, 0.5)
@@ -116,7 +123,13 @@ def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> C
       because pybullet's jaws do not hold such light objects;
     * parallel jaws: no shake, and their trial: the gripper held still while the floor drops
       20 cm over 1 s, success = the target fell at most 10 cm (``jaw_trial = "floor_drop"``);
-    * suction: lift to 30 cm, success = rose at least 10 cm, no sideways move.
+    * suction: lift to 30 cm, success = rose at least 10 cm, no sideways move;
+    * parallel-jaw contacts as PhysX makes them where their code sets nothing: the fingers'
+      mu is PhysX's default material's (0.5) and combines with the target's by PhysX's default
+      rule, the average (``jaw_friction_combine = "average"``, ``finger_friction = 0.5``;
+      Bullet multiplies); and the solver iterates enough to keep the 60 N fingers out of light
+      or thin targets (``jaw_solver_iterations = 300``; at Bullet's 50 they close through
+      them: docs/reproduction.md, "Why the faithful jaw trials fail").
 
     Kept: the paper's own statements (mu drawn in [0, 1], 1-20 objects) and our cup limits and
     time step (docs/reproduction.md lists why)."""
@@ -130,6 +143,8 @@ def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> C
     d.floor_drop_distance, d.floor_drop_duration, d.floor_fall_limit = 0.20, 1.0, 0.10
     d.lift_height, d.min_lift = 0.30, 0.10
     d.move_distance = 0.0
+    d.jaw_solver_iterations = FAITHFUL_JAW_ITERATIONS
+    d.jaw_friction_combine, d.finger_friction = "average", PHYSX_DEFAULT_FRICTION
     return cfg
 
 

@@ -86,6 +86,7 @@ def run_floor_drop(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: flo
     pre = T.copy()
     pre[:3, 3] -= x * cfg.pregrasp_distance
     z0 = ctx.begin(body)           # no sweeps: nothing is frozen (module docstring)
+    ctx.jaw_friction(body)
     g.place(pre, open_w)
     quat = matrix_to_pose(T)[1]
     length = cfg.pregrasp_distance

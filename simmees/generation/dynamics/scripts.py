@@ -287,6 +287,7 @@ def run_parallel_jaw(ctx: TrialContext, T: np.ndarray, target_id: int, open_w: f
                 if cfg.shake else 0.0
             boxes = ctx.planner.sweep_boxes(body, pre, T, top, wiggle, np.zeros(3))
     z0 = ctx.begin(body, sweeps, T)
+    ctx.jaw_friction(body)
     g.place(pre, open_w)
     quat = matrix_to_pose(T)[1]
     length = cfg.pregrasp_distance

@@ -21,6 +21,7 @@ The scripts are in :mod:`simmees.generation.dynamics.scripts`.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -228,15 +229,21 @@ def simulate_grasps(
         d = spec.pad_length / 2 if depths is None else depths
         depth = np.broadcast_to(np.asarray(d, dtype=np.float64), (n,)).copy()
 
+    # the parallel-jaw trials' own solver iterations (DynamicsConfig.jaw_solver_iterations)
+    run_cfg = cfg
+    if not ee.is_suction and cfg.jaw_solver_iterations > 0:
+        run_cfg = dataclasses.replace(cfg, solver_iterations=cfg.jaw_solver_iterations)
+
     def build(c: int, bodies: list[int] | None) -> TrialContext:
         world = build_world(c, scene, library, bodies_for=bodies)
         if not ee.is_suction:      # the authors' grasp density (floor_drop.scale_masses)
             scale_masses(c, list(world.bodies.values()), cfg.jaw_mass_scale)
         pb.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step,
-                                     numSolverIterations=cfg.solver_iterations,
+                                     numSolverIterations=run_cfg.solver_iterations,
                                      deterministicOverlappingPairs=1, physicsClientId=c)
-        gripper = GripperBody(c, ee, arm_force=cfg.arm_force)
-        return TrialContext(world, gripper, scene, library, cfg, hold_target=mode == "single")
+        gripper = GripperBody(c, ee, arm_force=cfg.arm_force, friction=cfg.finger_friction)
+        return TrialContext(world, gripper, scene, library, run_cfg,
+                            hold_target=mode == "single")
 
     own = client is None and cache is None
     if own:
@@ -249,7 +256,7 @@ def simulate_grasps(
             key = None
             if cache is not None:
                 key = (scene.scene_id, scene.seed, id(scene), id(library), ee.name, repr(ee.spec),
-                       None if bodies is None else tuple(bodies), repr(cfg))
+                       None if bodies is None else tuple(bodies), repr(run_cfg))
                 ctx = cache.get(key, lambda c, b=bodies: build(c, b))
             else:
                 ctx = build(client, bodies)
