@@ -312,8 +312,8 @@ class DynamicsConfig:
     jaw_mass_scale: float = 1.0
     #: parallel-jaw trials: constraint-solver iterations per step (0: ``solver_iterations``).
     #: Bullet's solver needs more than 50 to hold a light target between fingers driven with
-    #: 60 N: below that the fingers close through thin or light parts (docs/dynamics.md,
-    #: "Finger contacts")
+    #: 60 N: below that the fingers close through thin or light parts (docs/reproduction.md,
+    #: "Why the faithful jaw trials fail")
     jaw_solver_iterations: int = 0
     #: parallel-jaw trials: how a finger's and the target's Coulomb mu combine. "product"
     #: (Bullet's rule): ``finger_friction`` x the target's mu; "average" (PhysX's default

@@ -84,7 +84,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--faithful", action="store_true",
                    help="the paper-faithful configuration: the authors' density (the jaws: "
                    "600 kg/m³, not their 50), floor-drop grasp trial, no shake, their lift "
-                   "criteria (docs/reproduction.md)")
+                   "criteria, PhysX's finger friction, 300 solver iterations in the jaw "
+                   "trials (docs/reproduction.md)")
     p.add_argument("--generation-seed", type=int, default=None,
                    help="seed of the generated scenes (default the config's, 0)")
     p.add_argument("--doc", help="also splice the result into this markdown file "
