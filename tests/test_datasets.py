@@ -1,12 +1,14 @@
 """torch Datasets on one generated tiny dataset: samples against the stored scene, frames,
 resampling rule, collate, transforms, workers, errors, splits, the docs example."""
 
+import gc
 import json
 import pickle
 import re
 import shutil
 import subprocess
 import sys
+from multiprocessing.reduction import ForkingPickler
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,9 @@ from simmees.datasets.format import read_scene, scene_filename
 from simmees.datasets.pointcloud import frame_cloud, pixel_normals, resample_indices
 from simmees.datasets.splits import check_splits, make_splits, object_splits
 from simmees.datasets.transforms import Compose, Jitter, RandomCrop, RandomSE3Vertical, Subsample
+
+# (the module, not the function: importing it by name first would shadow ``collate``)
+collate_module = sys.modules["simmees.datasets.collate"]
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "datasets.md"
 
@@ -248,6 +253,11 @@ def test_scene_array_cache_is_bounded_and_changes_no_value(root):
             assert _same_sample(cached[i], ref) and _same_sample(small[i], ref)
             assert small._cache.nbytes <= 3000
     assert len(uncached._cache) == 0 and cached._cache.hits > cached._cache.misses > 0
+    # the crop's pixels of each frame are among them (the same for every sample of a frame)
+    crop_keys = {(k[0], k[2][1]) for k in cached._cache._arrays
+                 if k[1] == "derived" and k[2][0] == "crop pixels"}
+    assert crop_keys == set(zip(cached._scene_of.tolist(), cached._frame_of.tolist(),
+                                strict=True))
     assert 0 < len(small._cache) < len(cached._cache)
     assert all(not a.flags.writeable for a in cached._cache._arrays.values())
     s = cached[0]  # what a sample holds is its own: writing it changes no later sample
@@ -343,30 +353,99 @@ def test_cloud_fast_path_gives_the_reference_bits():
             assert np.array_equal(c["point_instance"], inst.ravel()[pix].astype(np.int32))
 
 
-def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch):
+def _tensors(b):
+    for v in b.values():
+        if isinstance(v, dict):
+            yield from _tensors(v)
+        elif isinstance(v, torch.Tensor):
+            yield v
+
+
+def _in_one_block(ts):
+    """The tensors' memory is one 64-byte-aligned run (views of one batch block)."""
+    lo = min(t.data_ptr() for t in ts)
+    hi = max(t.data_ptr() + t.nbytes for t in ts)
+    return hi - lo <= sum(-(-t.nbytes // 64) * 64 for t in ts)
+
+
+def _same_tensors(p, s):
+    tp, ts = list(_tensors(p)), list(_tensors(s))
+    assert list(p) == list(s) and len(tp) == len(ts)
+    for a, b in zip(tp, ts, strict=True):
+        assert a.dtype == b.dtype and a.shape == b.shape and a.stride() == b.stride()
+        assert torch.equal(a, b) or torch.isclose(a, b, rtol=0, atol=0, equal_nan=True).all()
+    return tp, ts
+
+
+@pytest.mark.parametrize("pooled", [True, False])
+def test_worker_collate_puts_a_batch_in_one_shared_block(root, monkeypatch, pooled):
     samples = [SimMEESDataset(root, num_points=200, point_labels=True)[i] for i in range(3)]
     frames = [SimMEESFrames(root)[i] for i in range(2)]
     plain = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
     monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    if not pooled:  # torch's shared-memory allocator, where os.memfd_create is missing
+        monkeypatch.setattr(collate_module, "_pool", lambda: None)
     shared = [fn(b) for fn in (collate, collate_pad) for b in (samples, frames)]
-
-    def tensors(b):
-        for v in b.values():
-            if isinstance(v, dict):
-                yield from tensors(v)
-            elif isinstance(v, torch.Tensor):
-                yield v
-
     for p, s in zip(plain, shared, strict=True):
-        tp, ts = list(tensors(p)), list(tensors(s))
-        assert list(p) == list(s) and len(tp) == len(ts)
-        for a, b in zip(tp, ts, strict=True):
-            assert a.dtype == b.dtype and a.shape == b.shape and a.stride() == b.stride()
-            assert torch.equal(a, b) or torch.isclose(a, b, rtol=0, atol=0, equal_nan=True).all()
+        tp, ts = _same_tensors(p, s)
         full = [t for t in ts if t.numel()]
-        assert all(t.is_shared() for t in full)
-        assert len({t.untyped_storage().data_ptr() for t in full}) == 1
         assert not any(t.is_shared() for t in tp)
+        if not pooled:
+            assert len({t.untyped_storage().data_ptr() for t in full}) == 1
+            assert all(t.is_shared() for t in full) and type(s) is dict
+            continue
+        assert _in_one_block(full)
+        # one memfd block: pickled for the main process as its descriptor plus the layout
+        assert isinstance(s, collate_module._PooledBatch)
+        data = ForkingPickler.dumps(s)
+        assert len(data) < 20_000 < sum(t.nbytes for t in full)
+        got = pickle.loads(data)
+        assert type(got) is dict
+        _, tg = _same_tensors(p, got)
+        assert _in_one_block([t for t in tg if t.numel()])
+    # a view a user's collate_fn makes of a batch tensor crosses as a view too
+    s = shared[0]
+    s["points_t"] = s["points"].transpose(1, 2)
+    s["points_2"] = s["points"][:, ::2]
+    got = pickle.loads(ForkingPickler.dumps(s))
+    for key in ("points_t", "points_2"):
+        assert torch.equal(got[key], s[key]) and got[key].stride() == s[key].stride()
+
+
+def test_pooled_blocks_are_reused_only_once_both_sides_are_done(root, monkeypatch):
+    samples = [SimGraspDataset(root, num_points=300)[i] for i in range(2)]
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    monkeypatch.setattr(collate_module, "_POOL", None)
+    gc.disable()  # references alone must free a block (a cycle kept it until a collection)
+    try:
+        first = collate(samples)
+        block = first._block
+        got = pickle.loads(ForkingPickler.dumps(first))  # the main process's copy
+        del first
+        second = collate(samples)  # the main process still holds the first batch: a new block
+        assert second._block is not block
+        before = got["points"].clone()
+        second["points"].fill_(7.0)
+        assert torch.equal(got["points"], before)
+        keep = got["point_instance"]  # one tensor keeps the whole batch
+        del got, second
+        assert collate(samples)._block is not block
+        del keep
+        third = collate(samples)
+        assert third._block is block and len(collate_module._POOL.blocks) <= 2
+    finally:
+        gc.enable()
+
+
+def test_a_large_batch_does_not_keep_its_block(root, monkeypatch):
+    samples = [SimGraspDataset(root, num_points=300)[i] for i in range(2)]
+    monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: object())
+    monkeypatch.setattr(collate_module, "_POOL", None)
+    big = collate(samples * 100)  # a much larger batch than the others: a block of its own
+    assert max(b.nbytes for b in collate_module._POOL.blocks) > 2 ** 21
+    del big
+    collate(samples)  # closed once free, when a far smaller batch comes
+    assert max(b.nbytes for b in collate_module._POOL.blocks) < 2 ** 20
 
 
 def test_workers_give_identical_batches(root):
@@ -379,7 +458,9 @@ def test_workers_give_identical_batches(root):
                                    collate_fn=collate, num_workers=workers)))
         if workers:
             assert not ds._files  # the workers opened their own handles, the parent none
-            assert len(ds._cache) == 0 and out[0][0]["points"].is_shared()
+            assert len(ds._cache) == 0
+            # every tensor of a batch a view of one block from the worker (one mapping)
+            assert _in_one_block([t for t in _tensors(out[0][0]) if t.numel()])
     assert len(out[0]) == len(out[1]) == (len(ds) + 1) // 2 > 0
 
     def same(x, y):
@@ -478,3 +559,26 @@ def test_verify_accepts_regenerated_splits_and_catches_broken_ones(root, tmp_pat
     train = (copy / "splits" / "train.txt").read_text()
     (copy / "splits" / "val.txt").write_text(train)  # the same scenes in two splits
     assert any("more than one split" in p for p in verify_dataset(copy).problems)
+
+
+def test_read_frame_matches_h5py_for_every_layout(root):
+    from simmees.datasets.base import CachedFile
+
+    f = CachedFile(root / "scenes" / scene_filename(0))
+    try:
+        for key in ("depth", "instance_mask", "rgb"):
+            path = f"frames/{key}"
+            ref = f.file[path]
+            n, shape = ref.shape[0], ref.shape[1:]
+            padded = np.full((shape[0] + 2, shape[1] + 1, *shape[2:]), 9, ref.dtype)
+            plain = np.empty(shape, ref.dtype)
+            for frame in [*range(n), *reversed(range(n))]:  # the spaces are reused
+                assert np.array_equal(f.read_frame(path, frame), ref[frame])
+                assert np.array_equal(f.read_frame(path, frame, plain), ref[frame])
+                f.read_frame(path, frame, padded, (1, 0) + (0,) * (len(shape) - 2))
+                assert np.array_equal(padded[1:-1, :-1], ref[frame])
+                assert (padded[0] == 9).all() and (padded[:, -1] == 9).all()
+            with pytest.raises(IndexError):
+                f.read_frame(path, n)
+    finally:
+        f.close()
