@@ -2,6 +2,7 @@
 
     python benchmarks/bench_dynamics.py [--scenes 6] [--per-scene 40] [--workers 2]
         [--variant NAME=JSON ...] [--suction-approach-check] [--first-scene 6] [--dump PATH]
+        [--noise-floor [--noise-shift 1e-6]]
 
 Piles of 20 and 10 objects (alternating) drawn from the built-in library (all three levels mixed)
 by ``generate_scene``. Candidates come from :mod:`simmees.generation.analytic.candidates` on a
@@ -19,6 +20,11 @@ script prints trials/s per core
 ``DynamicsConfig`` overrides on the same candidates and prints its speed and its agreement with
 full fidelity; ``"_reverse": true`` in a variant runs its candidates in reverse order (the
 script also counts the candidates whose lift is bit-identical to the default fast path's).
+``--noise-floor`` also runs full fidelity and the fast path once more on every candidate, its
+grasp pose shifted by ``--noise-shift`` (1e-6 m) along a random direction — a perturbation that
+should not matter — and prints how often each agrees with itself, and the fast path's agreement
+with full fidelity on the trials whose full label the shift leaves unchanged (the trials where
+full fidelity's verdict is not decided by chaos). Its runs are not in the trials/s figures.
 """
 
 from __future__ import annotations
@@ -64,12 +70,32 @@ def sky_cloud(scene: Scene, library: ObjectLibrary, rng: np.random.Generator, pe
     return p[ok], n[ok], ids[ok]
 
 
+def shift_poses(poses: np.ndarray, shift: float, rng: np.random.Generator) -> np.ndarray:
+    """(N, 4, 4) copies of ``poses`` translated by ``shift`` (m) along a random world direction
+    each (uniform on the sphere, from ``rng``): the noise-floor perturbation (the whole planned
+    gripper motion moves with its grasp pose)."""
+    d = rng.normal(size=(len(poses), 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    out = np.array(poses, dtype=np.float64, copy=True)
+    out[:, :3, 3] += shift * d
+    return out
+
+
+def _record(r, cpu: float) -> dict:
+    """The JSON record of one perturbed run (labels, reasons, lifts, steps, CPU s)."""
+    return {"cpu": cpu, "ok": r.success.tolist(), "reason": r.reason.tolist(),
+            "lift": r.lift.tolist(), "steps": float(r.steps.mean()) if len(r) else 0.0}
+
+
 def run_scene(job: tuple) -> dict:
     """One scene: generate, sample candidates, run full + fast trials (and each extra fast
-    ``variant``: name -> DynamicsConfig overrides); timings and verdicts."""
+    ``variant``: name -> DynamicsConfig overrides; with a noise ``shift`` > 0 (m) also full
+    fidelity and the fast path on the candidates shifted by it, the noise floor); timings and
+    verdicts."""
     scene_id, k, per_scene, *rest = job
     variants = rest[0] if rest else {}
     approach_check = bool(rest[1]) if len(rest) > 1 else False
+    shift = float(rest[2]) if len(rest) > 2 else 0.0
     lib = ObjectLibrary.builtin()
     rng = np.random.default_rng(scene_id)
     t0 = time.perf_counter()
@@ -103,6 +129,14 @@ def run_scene(job: tuple) -> dict:
             res[fast] = simulate_grasps(scene, lib, ee, cand.poses,
                                         config=DynamicsConfig(fast=fast), **kw)
             res[f"cpu_{fast}"] = time.process_time() - c0
+        noise = {}
+        if shift > 0:
+            # own generator: the candidates and the other runs stay those without the option
+            moved = shift_poses(cand.poses, shift, np.random.default_rng((scene_id, len(name))))
+            for fast in (False, True):
+                c0 = time.process_time()
+                r = simulate_grasps(scene, lib, ee, moved, config=DynamicsConfig(fast=fast), **kw)
+                noise["fast" if fast else "full"] = _record(r, time.process_time() - c0)
         var = {}
         for vname, over in variants.items():
             over = dict(over)
@@ -117,7 +151,7 @@ def run_scene(job: tuple) -> dict:
             var[vname] = {"cpu": time.process_time() - c0, "ok": r.success.tolist(),
                           "reason": r.reason.tolist(), "steps": float(r.steps.mean())
                           if len(cand) else 0.0, "lift": r.lift[inv].tolist()}
-        out["runs"].append({"variants": var, "steps_full": float(res[False].steps.mean())
+        out["runs"].append({"variants": var, "noise": noise, "steps_full": float(res[False].steps.mean())
                             if len(cand) else 0.0,
                             "steps_fast": float(res[True].steps.mean()) if len(cand) else 0.0,
             "ee": name, "n": len(cand), "cpu_full": res["cpu_False"], "cpu_fast": res["cpu_True"],
@@ -126,7 +160,46 @@ def run_scene(job: tuple) -> dict:
             "full_reason": res[False].reason.tolist(), "fast_reason": res[True].reason.tolist(),
             "frozen": float(res[True].frozen.mean()) if len(cand) else 0.0,
         })
+        log.info("scene %d (%d objects) %s: %d candidates done (full %.0f s, fast %.0f s CPU)",
+                 scene_id, scene.num_instances, name, len(cand), res["cpu_False"],
+                 res["cpu_True"])
     return out
+
+
+def _pct(a: int, n: int) -> str:
+    return f"{a}/{n} = {100.0 * a / max(n, 1):.1f} %"
+
+
+def noise_report(scenes: list[dict], shift: float) -> None:
+    """Print the noise floor of ``scenes`` (run with a shift): per end effector and in all, how
+    often full fidelity (and the fast path) agrees with itself under the shift, and the fast
+    path's agreement with full fidelity on the trials whose full label the shift keeps."""
+    print(f"noise floor (grasp poses shifted {shift:g} m along a random direction):")
+    tot = np.zeros(6, int)
+    for ee in (GRIPPER, CUP):
+        c = np.zeros(6, int)   # full=full', fast=fast', n, fast=full on stable, stable, either
+        for sc in scenes:
+            for r in sc["runs"]:
+                if r["ee"] != ee or not r["n"]:
+                    continue
+                full, fast = np.array(r["full"]), np.array(r["fast"])
+                full_p = np.array(r["noise"]["full"]["ok"])
+                fast_p = np.array(r["noise"]["fast"]["ok"])
+                stable = full == full_p
+                c += [int(stable.sum()), int((fast == fast_p).sum()), len(full),
+                      int((fast == full)[stable].sum()), int(stable.sum()),
+                      int(((fast == full) | (fast == full_p)).sum())]
+                for i in np.flatnonzero(~stable | (fast != fast_p)):
+                    log.info("  noise scene %d %s #%d: full %s / shifted %s, fast %s / shifted %s",
+                             sc["scene"], ee, i, r["full_reason"][i],
+                             r["noise"]["full"]["reason"][i], r["fast_reason"][i],
+                             r["noise"]["fast"]["reason"][i])
+        tot += c
+        print(f"  {ee}: full vs shifted full {_pct(c[0], c[2])}; fast vs shifted fast "
+              f"{_pct(c[1], c[2])}; fast vs full where full is stable {_pct(c[3], c[4])}")
+    print(f"  all: full vs shifted full {_pct(tot[0], tot[2])}; fast vs shifted fast "
+          f"{_pct(tot[1], tot[2])}; fast vs full where full is stable {_pct(tot[3], tot[4])}; "
+          f"fast equal to full or to shifted full {_pct(tot[5], tot[2])}")
 
 
 def main() -> None:
@@ -141,13 +214,21 @@ def main() -> None:
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
                     help='extra fast-path config to time and check against full fidelity, e.g. '
                          '\'iter20={"solver_iterations": 20}\' (repeatable)')
+    ap.add_argument("--noise-floor", action="store_true",
+                    help="also run full fidelity and the fast path on every candidate shifted "
+                         "by --noise-shift along a random direction, and print how often each "
+                         "agrees with itself and the fast path's agreement on the trials whose "
+                         "full-fidelity label the shift leaves as it is")
+    ap.add_argument("--noise-shift", type=float, default=1e-6, metavar="M",
+                    help="the noise floor's shift of the grasp poses (m, default 1e-6)")
     ap.add_argument("--dump", metavar="PATH", help="write every scene's per-candidate results "
                     "(labels, reasons, lifts, CPU times) to this JSON file")
     args = ap.parse_args()
     variants = {v.split("=", 1)[0]: json.loads(v.split("=", 1)[1]) for v in args.variant}
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    shift = args.noise_shift if args.noise_floor else 0.0
     jobs = [(args.first_scene + s, 20 if s % 2 == 0 else 10, args.per_scene, variants,
-             args.suction_approach_check) for s in range(args.scenes)]
+             args.suction_approach_check, shift) for s in range(args.scenes)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         scenes = list(pool.map(run_scene, jobs))
@@ -215,6 +296,8 @@ def main() -> None:
             log.info("scene %d %s mean steps: full %.0f fast %.0f %s", sc["scene"], r["ee"],
                      r["steps_full"], r["steps_fast"],
                      {k: round(v["steps"]) for k, v in r["variants"].items()})
+    if args.noise_floor:
+        noise_report(scenes, shift)
     print(f"fast-path label agreement: {agree}/{total} = {100.0 * agree / max(total, 1):.1f} % "
           f"over {len(scenes)} scenes; wall {time.perf_counter() - t0:.0f} s")
 
