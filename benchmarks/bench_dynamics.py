@@ -151,8 +151,8 @@ def run_scene(job: tuple) -> dict:
             var[vname] = {"cpu": time.process_time() - c0, "ok": r.success.tolist(),
                           "reason": r.reason.tolist(), "steps": float(r.steps.mean())
                           if len(cand) else 0.0, "lift": r.lift[inv].tolist()}
-        out["runs"].append({"variants": var, "noise": noise, "steps_full": float(res[False].steps.mean())
-                            if len(cand) else 0.0,
+        out["runs"].append({"variants": var, "noise": noise,
+                            "steps_full": float(res[False].steps.mean()) if len(cand) else 0.0,
                             "steps_fast": float(res[True].steps.mean()) if len(cand) else 0.0,
             "ee": name, "n": len(cand), "cpu_full": res["cpu_False"], "cpu_fast": res["cpu_True"],
             "full": res[False].success.tolist(), "fast": res[True].success.tolist(),
