@@ -25,7 +25,7 @@ each per unit of half the surface area, i.e. a mean thickness) and the first one
 V-HACD. The kept surface pieces are then merged (:func:`merge_pieces`: neighbouring pieces
 replaced by their joint hull where that adds the least shape) down to :data:`MAX_PIECES`, because
 the simulator pays per piece near every contact: up to 160 pieces per object made the dynamics
-trials 3-5x slower than V-HACD's 16.
+trials 2-5x slower than V-HACD's 16 (docs/objects.md, docs/scale.md).
 """
 
 from __future__ import annotations
@@ -46,9 +46,8 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "CONVEX_RATIO", "FREE_MERGE", "MAX_PIECES", "MAX_SHAPE_ERROR", "MAX_SURFACE_PIECES",
-    "PARAMS_KEY",
-    "SURFACE_SIZES", "VHACD_PARAMS", "convex_pieces", "decomposition_path", "merge_pieces",
-    "run_vhacd", "shape_error", "surface_pieces", "tight_pieces",
+    "PARAMS_KEY", "SURFACE_SIZES", "VHACD_PARAMS", "convex_pieces", "decomposition_path",
+    "merge_pieces", "run_vhacd", "shape_error", "surface_pieces", "tight_pieces",
 ]
 
 CONVEX_RATIO = 0.99
@@ -75,8 +74,8 @@ MAX_SURFACE_PIECES = 160
 #: a decomposition whose :func:`shape_error` (added + missed, m) is within this is kept at once
 MAX_SHAPE_ERROR = 0.001
 #: the most convex pieces a stored decomposition has (:func:`merge_pieces`): the simulator's cost
-#: per contact grows with the pieces near it (160 surface pieces made trials 3-5x slower than
-#: V-HACD's 16, docs/objects.md)
+#: per contact grows with the pieces near it (up to 160 surface pieces made trials 2-5x slower
+#: than V-HACD's 16, docs/objects.md)
 MAX_PIECES = 32
 #: below :data:`MAX_PIECES` a merge is made only if it changes :func:`shape_error` by at most
 #: this (m): free merges (two halves of one convex part), never a filled gap between a fork's
