@@ -10,7 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pixel_slopes", "pixel_rays", "backproject", "depth_to_points", "project"]
+__all__ = ["rigid_inverse", "pixel_slopes", "pixel_rays", "backproject", "depth_to_points",
+           "project"]
+
+
+def rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """(4, 4) float64 inverse of the rigid transform ``T`` (R^T, -R^T t), in closed form."""
+    T = np.asarray(T, np.float64)
+    out = np.zeros((4, 4))
+    Rt = T[:3, :3].T
+    out[:3, :3] = Rt
+    out[:3, 3] = -(Rt @ T[:3, 3])
+    out[3, 3] = 1.0
+    return out
 
 
 def pixel_slopes(K: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:

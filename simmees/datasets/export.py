@@ -48,6 +48,7 @@ from simmees import stages
 from simmees._io import write_json_atomic
 from simmees.datasets.format import EffectorRecord, SceneRecord, read_scene, scene_filename
 from simmees.datasets.manifest import read_manifest, read_split
+from simmees.pinhole import rigid_inverse
 
 log = logging.getLogger(__name__)
 
@@ -112,14 +113,6 @@ class ExportSummary:
     rows: dict[str, int] = field(default_factory=dict)
 
 
-def _inv(T: np.ndarray) -> np.ndarray:
-    """Inverse of a rigid transform (4, 4)."""
-    out = np.eye(4)
-    out[:3, :3] = T[:3, :3].T
-    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-    return out
-
-
 def _select(record: SceneRecord, ee: EffectorRecord, frame: int, positives_only: bool
             ) -> np.ndarray:
     """Candidate indices (n,) whose target is visible in ``frame`` (and positive if asked)."""
@@ -137,7 +130,7 @@ def grasp_rows(ee: EffectorRecord, cam_pose: np.ndarray, idx: np.ndarray) -> np.
     """graspnetAPI rows (n, 17) float64 of candidates ``idx`` in the camera ``cam_pose``
     (T_world_camera, (4, 4), m): score, width, height, depth, R_cam_grasp (row-major),
     t_cam (m), object_id (instance id)."""
-    T = _inv(np.asarray(cam_pose, np.float64)) @ np.asarray(ee.candidates["poses"])[idx]
+    T = rigid_inverse(cam_pose) @ np.asarray(ee.candidates["poses"])[idx]
     n = len(idx)
     rows = np.empty((n, 17))
     rows[:, 0] = np.asarray(ee.label, np.float64)[idx]
@@ -153,7 +146,7 @@ def grasp_rows(ee: EffectorRecord, cam_pose: np.ndarray, idx: np.ndarray) -> np.
 def suction_rows(ee: EffectorRecord, cam_pose: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """suctionnetAPI rows (n, 8) float64 in the camera ``cam_pose`` (T_world_camera): score,
     direction = outward unit normal (camera frame), point (camera frame, m), object_id."""
-    T = _inv(np.asarray(cam_pose, np.float64)) @ np.asarray(ee.candidates["poses"])[idx]
+    T = rigid_inverse(cam_pose) @ np.asarray(ee.candidates["poses"])[idx]
     n = len(idx)
     rows = np.empty((n, 8))
     rows[:, 0] = np.asarray(ee.label, np.float64)[idx]

@@ -28,7 +28,7 @@ from simmees.datasets.base import SceneArrays, SceneFrameDataset
 from simmees.datasets.crop import DEFAULT_CROP, WorkspaceCrop, crop_pixels, crop_tables
 from simmees.datasets.dense import DEFAULT_DENSE, DenseLabels, jaw_classes
 from simmees.datasets.format import scene_filename
-from simmees.pinhole import backproject
+from simmees.pinhole import backproject, rigid_inverse
 
 __all__ = ["backproject", "resample_indices", "rigid_inverse", "pixel_normals", "frame_cloud",
            "pad_depth", "padded_cloud", "PointCloudDataset"]
@@ -51,17 +51,6 @@ def resample_indices(num_valid: int, num_points: int, rng: np.random.Generator) 
     out[:num_valid] = np.arange(num_valid)
     out[num_valid:] = rng.integers(0, num_valid, size=num_points - num_valid)
     rng.shuffle(out)  # what rng.permutation does, without its copy (the same draws)
-    return out
-
-
-def rigid_inverse(T: np.ndarray) -> np.ndarray:
-    """(4, 4) float64 inverse of the rigid transform ``T`` (R^T, -R^T t)."""
-    T = np.asarray(T, np.float64)
-    out = np.zeros((4, 4))
-    Rt = T[:3, :3].T
-    out[:3, :3] = Rt
-    out[:3, 3] = -(Rt @ T[:3, 3])
-    out[3, 3] = 1.0
     return out
 
 

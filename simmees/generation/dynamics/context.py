@@ -189,8 +189,9 @@ class TrialContext:
         """Parallel jaws: set the gripper links' Coulomb mu for a trial on ``target`` so that a
         finger-target contact gets the mu of ``cfg.jaw_friction_combine``; returns that mu.
 
-        Bullet multiplies the two bodies' mu. ``"product"``: the links get
-        ``cfg.finger_friction`` (contact mu = finger_friction x target mu). ``"average"``
+        Bullet multiplies the two bodies' mu. ``"product"``: the links keep
+        ``cfg.finger_friction``, which the gripper is made with (``simulate_grasps`` builds it
+        so; contact mu = finger_friction x target mu), so nothing is set per trial. ``"average"``
         (PhysX's default rule): the links get (finger_friction + mu_t) / 2 / mu_t, so the
         product with the target's mu_t is the average; a target with mu_t = 0 keeps 0 (no
         finger mu can change a product with 0). The links' contacts with other bodies get that
@@ -200,11 +201,12 @@ class TrialContext:
             return 0.0
         mu_t = float(pb.getDynamicsInfo(target, -1, physicsClientId=self.c)[1])
         mu_f = cfg.finger_friction
-        want = mu_f * mu_t
-        if cfg.jaw_friction_combine == "average":
-            want = 0.5 * (mu_f + mu_t)
-            mu_f = want / mu_t if mu_t > 0.0 else mu_f
-            want = want if mu_t > 0.0 else 0.0
+        if cfg.jaw_friction_combine != "average":
+            # the links already have finger_friction (GripperBody, made with it): nothing to set
+            return mu_f * mu_t
+        want = 0.5 * (mu_f + mu_t)
+        mu_f = want / mu_t if mu_t > 0.0 else mu_f
+        want = want if mu_t > 0.0 else 0.0
         for link in (-1, *g.fingers):
             pb.changeDynamics(g.body, link, lateralFriction=mu_f, physicsClientId=self.c)
         return want
