@@ -47,6 +47,7 @@ __all__ = [
     "load_config",
     "save_config",
     "config_from_dict",
+    "config_from_manifest",
     "config_to_dict",
     "config_hash",
     "validate_config",
@@ -315,6 +316,14 @@ class DynamicsConfig:
     #: 60 N: below that the fingers close through thin or light parts (docs/reproduction.md,
     #: "Why the faithful jaw trials fail")
     jaw_solver_iterations: int = 0
+    #: parallel-jaw trials on a target lighter than ``jaw_light_mass`` (kg, as simulated, after
+    #: ``jaw_mass_scale``) run with at least ``jaw_light_iterations`` solver iterations per step
+    #: (0: off). At 50 iterations Bullet's solver lets the fingers close through a target much
+    #: lighter than themselves (Fetch: <= 20 g, Robotiq 2F-140: <= 50 g, 2-10 mm plates), so the
+    #: trial labels a holdable grasp a failure; 300 stop them on its faces (docs/dynamics.md,
+    #: "Light targets")
+    jaw_light_mass: float = 0.25
+    jaw_light_iterations: int = 300
     #: parallel-jaw trials: how a finger's and the target's Coulomb mu combine. "product"
     #: (Bullet's rule): ``finger_friction`` x the target's mu; "average" (PhysX's default
     #: rule): (``finger_friction`` + the target's mu) / 2. Contacts of the fingers with other
@@ -417,6 +426,7 @@ RULES: dict[str, str] = {
     "dynamics.floor_drop_distance": ">0", "dynamics.floor_drop_duration": ">0",
     "dynamics.floor_fall_limit": ">=0", "dynamics.jaw_mass_scale": ">0",
     "dynamics.jaw_solver_iterations": "int>=0",
+    "dynamics.jaw_light_mass": ">=0", "dynamics.jaw_light_iterations": "int>=0",
     "dynamics.jaw_friction_combine": "enum:product|average", "dynamics.finger_friction": ">=0",
 }
 
@@ -637,6 +647,21 @@ def config_from_dict(data: dict[str, Any], base: Config | None = None) -> Config
     return _from_dict(Config, merged, "")
 
 
+def config_from_manifest(data: dict[str, Any]) -> Config:
+    """The :class:`Config` a dataset was made with, from its manifest's ``config`` table.
+
+    Unlike :func:`config_from_dict` (user files: a missing key takes today's default), a dynamics
+    setting missing from a manifest was written by a version before the setting existed, so it
+    takes the value that reproduces that version's trials (:data:`_LATER_DYNAMICS`): the judge
+    re-simulates an older dataset as it was made."""
+    data = copy.deepcopy(data)
+    dyn = data.get("dynamics")
+    if isinstance(dyn, dict):
+        for name, before in _LATER_DYNAMICS.items():
+            dyn.setdefault(name, before)
+    return config_from_dict(data)
+
+
 def load_config(path: str | Path, base: Config | None = None) -> Config:
     """Read a ``.toml``, ``.yaml``/``.yml`` or ``.json`` config file.
 
@@ -707,7 +732,10 @@ _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop
                    "fast_residual_threshold": -1.0, "fast_contact_processing": -1.0,
                    # the parallel-jaw solver iterations and friction rule (docs/reproduction.md)
                    "jaw_solver_iterations": 0, "jaw_friction_combine": "product",
-                   "finger_friction": 1.0}
+                   "finger_friction": 1.0,
+                   # the light-target solver iterations: a dataset made before them had none,
+                   # so the default (300) hashes differently (its jaw labels differ)
+                   "jaw_light_mass": 0.25, "jaw_light_iterations": 0}
 
 
 def config_hash(cfg: Config) -> str:

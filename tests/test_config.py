@@ -227,3 +227,26 @@ def test_generate_with_a_bad_setting_exits_2_before_any_work(tmp_path, capsys):
     assert main(["generate", "--seed", "-3", "--out", str(out)]) == 2
     assert "seed: must be >= 0, got -3" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_manifest_without_a_later_dynamics_setting_reads_as_it_was_made():
+    """A dynamics setting added after a dataset was written (``jaw_light_iterations``) is
+    missing from its manifest: :func:`config_from_manifest` gives it the value that reproduces
+    the trials it was made with (off), so the judge re-simulates it as made and its hash is the
+    one stored; a user file missing it gets today's default (on), which hashes differently."""
+    from simmees.config import config_from_manifest, config_to_dict
+
+    data = config_to_dict(Config())
+    for name in ("jaw_light_iterations", "jaw_light_mass"):
+        del data["dynamics"][name]
+    made = config_from_manifest(data)
+    assert made.dynamics.jaw_light_iterations == 0
+    off = Config()
+    off.dynamics.jaw_light_iterations = 0
+    old_hash = config_hash(off)
+    assert config_hash(made) == old_hash
+    user = config_from_dict(data)
+    assert user.dynamics.jaw_light_iterations == 300
+    assert config_hash(user) != old_hash
+    # a manifest written now keeps its setting
+    assert config_from_manifest(config_to_dict(Config())).dynamics.jaw_light_iterations == 300

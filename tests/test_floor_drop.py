@@ -136,7 +136,8 @@ def test_faithful_config_and_default_hash():
     base = ablation_config()
     assert base.dynamics.jaw_trial == "lift" and base.scene.mass_model == "calibrated"
     assert config_hash(cfg) != config_hash(base)
-    # the hash of the default config is the one it had before the floor-drop fields existed
+    # the hash of the default config without the light-target iterations is the one it had
+    # before the floor-drop fields existed
     changed = Config()
     changed.dynamics.jaw_mass_scale = 0.7
     assert config_hash(changed) != config_hash(Config())
@@ -152,10 +153,15 @@ def test_faithful_config_and_default_hash():
     for k in ("jaw_trial", "floor_drop_distance", "floor_drop_duration", "floor_fall_limit",
               "jaw_mass_scale", "fast_approach_iterations", "fast_closing_iterations",
               "fast_residual_threshold", "fast_contact_processing", "jaw_solver_iterations",
-              "jaw_friction_combine", "finger_friction"):
+              "jaw_friction_combine", "finger_friction", "jaw_light_mass", "jaw_light_iterations"):
         data["dynamics"].pop(k)
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
-    assert config_hash(Config()) == old.hexdigest()[:16]
+    # the light-target iterations (on by default) change the jaw labels and so the hash; off,
+    # the hash is the one from before all of these fields
+    before = Config()
+    before.dynamics.jaw_light_iterations = 0
+    assert config_hash(before) == old.hexdigest()[:16]
+    assert config_hash(Config()) != old.hexdigest()[:16]
 
 
 def test_failure_breakdown_on_toy_trials():
@@ -200,12 +206,57 @@ def test_light_thin_plate_needs_the_jaw_solver_iterations():
     pads = 2 * get_end_effector("fetch").spec.pad_thickness
     widths = {}
     for it in (0, 300):
-        cfg = dataclasses.replace(DROP, fast=False, jaw_solver_iterations=it)
+        # jaw_light_iterations off: the plate is light, so the default would raise it to 300
+        cfg = dataclasses.replace(DROP, fast=False, jaw_solver_iterations=it,
+                                  jaw_light_iterations=0)
         r = simulate_grasps(_plate(0.02), PLATE_LIB, "fetch", grasp[None], depths=[0.025],
                             target_ids=[1], config=cfg, mode="single")
         widths[it] = float(r.width[0])
     assert widths[0] < PLATE[1], widths            # closed through (Bullet at 50 iterations)
     assert abs(widths[300] - (PLATE[1] + pads)) < 0.001, widths
+
+
+@pytest.mark.parametrize("ee", ["fetch", "robotiq_2f140"])
+@pytest.mark.parametrize("fast", [False, True])
+def test_light_targets_get_the_jaw_light_iterations(ee, fast):
+    """The default lift trial on a 20 g, 2 mm plate: with ``jaw_light_iterations`` off the
+    fingers end closer than the plate is thick (closed through it: Bullet's 50 iterations);
+    by default (a target under ``jaw_light_mass`` gets 300) they stop on its faces and lift
+    it. A 1 kg plate keeps 50 iterations (measured: it needs no more), as does every suction
+    trial."""
+    from simmees.generation.dynamics.context import TrialContext
+    from simmees.generation.dynamics.gripper_body import GripperBody
+    from simmees.generation.physics import connect, disconnect
+    from simmees.generation.scene.world import build_world
+
+    grasp = np.eye(4)
+    grasp[:3, 0], grasp[:3, 1] = [0, 0, -1], [0, 1, 0]
+    grasp[:3, 2] = np.cross(grasp[:3, 0], grasp[:3, 1])
+    grasp[:3, 3] = [0.0, 0.0, PLATE[2] - 0.03]
+    widths = {}
+    for name, over in (("off", {"jaw_light_iterations": 0}), ("default", {})):
+        cfg = DynamicsConfig(fast=fast, **over)
+        r = simulate_grasps(_plate(0.02), PLATE_LIB, ee, grasp[None], depths=[0.025],
+                            target_ids=[1], config=cfg)
+        widths[name] = (float(r.width[0]), str(r.reason[0]))
+    assert widths["off"][0] < PLATE[1], widths
+    assert widths["default"][0] > PLATE[1] + 0.001 and widths["default"][1] == "success", widths
+    for mass, gripper, want in ((0.02, ee, 300), (1.0, ee, 50), (0.02, "suction_15mm", 50)):
+        client, _ = connect()
+        try:
+            scene = _plate(mass)
+            world = build_world(client, scene, PLATE_LIB)
+            pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=client)
+            ctx = TrialContext(world, GripperBody(client, gripper), scene, PLATE_LIB,
+                               DynamicsConfig(fast=fast))
+            ctx.begin(world.bodies[1])
+            n = pb.getPhysicsEngineParameters(physicsClientId=client)["numSolverIterations"]
+            ctx.end()
+            after = pb.getPhysicsEngineParameters(physicsClientId=client)["numSolverIterations"]
+            ctx.close()
+        finally:
+            disconnect(client)
+        assert (n, after) == (want, 50), (mass, gripper)
 
 
 @pytest.mark.parametrize("combine, mu_t, want", [("product", 0.2, 0.2), ("average", 0.2, 0.35),

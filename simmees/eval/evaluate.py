@@ -92,7 +92,7 @@ REUSE_TRIAL_WORLDS = True
 
 
 def _init(data: str, pred: str, ees: list[str], protocol: dict, log_level: int) -> None:
-    from simmees.config import config_from_dict
+    from simmees.config import config_from_manifest
     from simmees.datasets.manifest import read_manifest
     from simmees.generation import physics
 
@@ -102,7 +102,7 @@ def _init(data: str, pred: str, ees: list[str], protocol: dict, log_level: int) 
     man = read_manifest(data)
     register_specs(man["config"].get("end_effector_specs"))
     _W.update(data=Path(data), pred=Path(pred), ees=ees, protocol=ProtocolConfig(**protocol),
-              config=config_from_dict(man["config"]),
+              config=config_from_manifest(man["config"]),
               library=load_library(man["config"]["library"]), client=physics.connect()[0],
               scene=None)
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from simmees import stages
 from simmees.assets.library import load_library
-from simmees.config import Config, config_from_dict, get_preset
+from simmees.config import Config, config_from_manifest, get_preset
 from simmees.datasets.format import read_scene, scene_filename
 from simmees.datasets.manifest import read_manifest
 from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
@@ -359,7 +359,7 @@ def check_findings(stats: DatasetStats) -> list[dict[str, Any]]:
 
 def _load(data: Path) -> tuple[dict, Config]:
     man = read_manifest(data)
-    return man, config_from_dict(man["config"])
+    return man, config_from_manifest(man["config"])
 
 
 def _effector_groups(data: Path, n: int, ee: str) -> Iterator[tuple[int, h5py.Group]]:

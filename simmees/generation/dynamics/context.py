@@ -71,8 +71,9 @@ class TrialContext:
         start = {b: pb.getBasePositionAndOrientation(b, physicsClientId=self.c)
                  for b in world.bodies.values()}
         self.unsettled = self._warm_up(cfg.warmup_duration)
-        #: solver iterations per step now (:meth:`solver_phase`)
-        self._iterations = cfg.solver_iterations
+        #: solver iterations per step now (:meth:`solver_phase`), and the trial's own count
+        #: (:meth:`begin`: ``cfg.jaw_light_iterations`` on a light target between the jaws)
+        self._iterations = self._trial_iterations = cfg.solver_iterations
         if cfg.fast:
             self._fast_engine()
         self.held: set[int] = set()
@@ -138,19 +139,28 @@ class TrialContext:
                                   physicsClientId=c)
 
     def solver_phase(self, phase: str) -> None:
-        """Fast path: the constraint-solver iterations per step for the trial phase now
-        starting: ``"approach"`` (``cfg.fast_approach_iterations``), ``"closing"``
-        (``cfg.fast_closing_iterations``) or ``"hold"`` (``cfg.solver_iterations``; also what
-        :meth:`end` leaves). A count of 0 means ``cfg.solver_iterations``; no-op on full
-        fidelity."""
-        if self.planner is None:
-            return
+        """Set the constraint-solver iterations per step for the trial phase now starting.
+
+        The trial's count (set by :meth:`begin`) is ``cfg.solver_iterations``, or
+        ``cfg.jaw_light_iterations`` for parallel jaws on a target lighter than
+        ``cfg.jaw_light_mass``. On the fast path ``"approach"`` and ``"closing"`` use
+        ``cfg.fast_approach_iterations`` and ``cfg.fast_closing_iterations`` where set (not
+        0); ``"hold"`` (also what :meth:`end` leaves) and unset phases use the trial's count."""
         cfg = self.cfg
-        n = {"approach": cfg.fast_approach_iterations,
-             "closing": cfg.fast_closing_iterations}.get(phase, 0) or cfg.solver_iterations
+        n = self._trial_iterations
+        if self.planner is not None:
+            n = {"approach": cfg.fast_approach_iterations,
+                 "closing": cfg.fast_closing_iterations}.get(phase, 0) or n
         if n != self._iterations:
             pb.setPhysicsEngineParameter(numSolverIterations=int(n), physicsClientId=self.c)
             self._iterations = n
+
+    def light_target(self, target: int) -> bool:
+        """True when a parallel-jaw trial on body ``target`` needs ``cfg.jaw_light_iterations``:
+        the target (mass as simulated) is lighter than ``cfg.jaw_light_mass``."""
+        cfg = self.cfg
+        return bool(self.gripper.fingers) and cfg.jaw_light_iterations > 0 and \
+            self.dynamics[target][0] < cfg.jaw_light_mass
 
     def begin(self, target: int, sweeps: list[Sweep] | None = None,
               grasp: np.ndarray | None = None) -> float:
@@ -182,6 +192,9 @@ class TrialContext:
         self.floating = None
         if target in self.held:
             self.freeze([target])
+        cfg = self.cfg
+        self._trial_iterations = max(cfg.jaw_light_iterations, cfg.solver_iterations) \
+            if self.light_target(target) else cfg.solver_iterations
         self.solver_phase("approach")
         return self.body_pose(target)[2, 3]
 
@@ -298,6 +311,7 @@ class TrialContext:
             self._reinsert(b)
         self._undo = []
         self.constraints, self.filtered, self.frozen = [], [], []
+        self._trial_iterations = self.cfg.solver_iterations
         self.solver_phase("hold")
         self.floating = None
         self.lazy = {}
