@@ -185,3 +185,114 @@ def test_cli_train_and_predict_choose_per_frame(tiny_dataset, tmp_path, capsys):
             if top > best.get(f"{scene}/{frame}", (-2, ""))[0]:
                 best[f"{scene}/{frame}"] = (top, ee)
     assert sel == {k: v[1] for k, v in best.items()}
+
+
+def _down_camera() -> np.ndarray:
+    """T_world_camera 1 m above the origin looking down (camera z = world −z)."""
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[2, 3] = 1.0
+    return T
+
+
+def test_cloud_check_on_a_box_by_the_gripper_geometry():
+    """A 4 x 10 x 6 cm box on the ground, seen as points (its surface and the ground around
+    it): the Fetch closing across its 4 cm from above passes; shifted so a finger lands on
+    the box, too deep (fingertips below the ground), closing across the 10 cm side (wider than
+    the opening: the fingers sit on the top face), or over empty ground (no points between the
+    pads) it fails. The same poses as the stored analytic check sees them agree."""
+    import trimesh
+
+    from simmees.assets.end_effectors import get_end_effector
+    from simmees.generation.analytic.collision import check_gripper_collision
+    from simmees.generation.analytic.geometry import SceneGeometry
+    from simmees.learning.cloud_check import CloudGraspCheck
+
+    box = trimesh.creation.box((0.04, 0.10, 0.06))
+    box.apply_translation([0, 0, 0.03])
+    rng = np.random.default_rng(0)
+    ground = np.column_stack([rng.uniform(-0.3, 0.3, (6000, 2)), np.zeros(6000)])
+    ground = ground[(np.abs(ground[:, 0]) > 0.021) | (np.abs(ground[:, 1]) > 0.051)]
+    world = np.concatenate([trimesh.sample.sample_surface(box, 6000, seed=0)[0], ground])
+    cam = _down_camera()
+    pts_cam = (world - cam[:3, 3]) @ cam[:3, :3]
+
+    def grasp(origin, closing=(1.0, 0.0, 0.0)):
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1] = [0, 0, -1], closing
+        T[:3, 2] = np.cross(T[:3, 0], T[:3, 1])
+        T[:3, 3] = origin
+        return T
+
+    ee = get_end_effector("fetch")
+    poses = np.stack([grasp([0, 0, 0.06]), grasp([0.03, 0, 0.06]), grasp([0, 0, 0.06]),
+                      grasp([0, 0, 0.06], (0.0, 1.0, 0.0)), grasp([0.3, 0.2, 0.06])])
+    depths = np.array([0.02, 0.02, 0.09, 0.02, 0.02])
+    want = [True, False, False, False, False]
+    check = CloudGraspCheck(ee, pts_cam, cam)
+    got = check.check(np.linalg.inv(cam)[None] @ poses, ee.spec.max_width, depths)
+    assert got.tolist() == want
+    geo = SceneGeometry([box])
+    truth = check_gripper_collision(geo, ee, poses, ee.spec.max_width, depths,
+                                    target_ids=np.ones(len(poses), int), min_points=5)
+    assert truth.tolist() == want
+    with pytest.raises(ValueError, match="suction"):
+        CloudGraspCheck("suction_15mm", pts_cam, cam)
+
+
+def test_predicted_jaw_rows_pass_the_cloud_check(tiny_dataset, tmp_path):
+    """``predict`` (default ``cloud_check``): every parallel-jaw row passes
+    :class:`CloudGraspCheck` on the frame's check cloud; with ``cloud_check=False`` rows are
+    written unchecked (some of them fail it)."""
+    from simmees.learning.cloud_check import CloudGraspCheck
+    from simmees.learning.predict import CHECK_POINTS
+    from simmees.learning.train import make_dataset
+
+    cfg = TrainConfig(end_effector="fetch", points=256, batch=2, epochs=1, width=8, workers=0,
+                      device="cpu")
+    path = train(tiny_dataset, tmp_path / "fetch", cfg)
+    predict([path], tiny_dataset, tmp_path / "on", split="train", device="cpu", per_frame=10)
+    predict([path], tiny_dataset, tmp_path / "off", split="train", device="cpu", per_frame=10,
+            cloud_check=False)
+    dense = make_dataset(tiny_dataset, "fetch", "train", CHECK_POINTS, seed=0)
+    on, off = list_submission(tmp_path / "on")["fetch"], list_submission(tmp_path / "off")["fetch"]
+    passed = {"on": [], "off": []}
+    for i in range(len(dense)):
+        m = dense.meta(i)
+        seen = dense[i]
+        check = CloudGraspCheck("fetch", seen["points"], seen["cam_pose"])
+        for name, files in (("on", on), ("off", off)):
+            rows = np.load(files[(m["scene_id"], m["frame_id"])])
+            T = np.tile(np.eye(4), (len(rows), 1, 1))
+            T[:, :3, :3], T[:, :3, 3] = rows[:, 4:13].reshape(-1, 3, 3), rows[:, 13:16]
+            passed[name] += check.check(T, rows[:, 1], rows[:, 3]).tolist()
+    assert passed["on"] and all(passed["on"])
+    assert len(passed["off"]) > len(passed["on"]) and not all(passed["off"])
+
+
+def test_selection_calibrated_on_verdicts_prefers_what_succeeds(tmp_path):
+    """Platt scaling on verdicts: fetch rows scored ~0.05 that succeed 4 in 5 times and cup rows
+    scored ~0.5 that succeed 1 in 5: the raw top score picks the cup on every frame, the
+    calibrated one the gripper; the fit recovers the success rates; no rows is an error."""
+    from simmees.eval.submission import write_frame
+    from simmees.learning.selection import calibrated, fit_calibration, select
+
+    rng = np.random.default_rng(0)
+    frames = []
+    for f in range(40):
+        for ee, s, p in (("fetch", 0.05, 0.8), ("suction_15mm", 0.5, 0.2)):
+            scores = np.clip(s + rng.normal(0, 0.01, 10), 1e-3, 1 - 1e-3)
+            frames.append({"scene": 0, "frame": f, "end_effector": ee,
+                           "scores": scores.tolist(), "success": (rng.random(10) < p).tolist()})
+    cal = fit_calibration({"frames": frames})
+    assert calibrated(0.05, cal["fetch"]) == pytest.approx(0.8, abs=0.08)
+    assert calibrated(0.5, cal["suction_15mm"]) == pytest.approx(0.2, abs=0.08)
+    assert cal["fetch"]["rows"] == 400
+    sub = tmp_path / "sub"
+    for f in range(3):
+        write_frame(sub, "fetch", 7, f, np.tile(np.r_[0.06, np.zeros(16)], (2, 1)))
+        write_frame(sub, "suction_15mm", 7, f, np.tile(np.r_[0.4, np.zeros(7)], (2, 1)))
+    assert set(select(sub, {}).values()) == {"suction_15mm"}
+    assert select(sub, cal) == {f"7/{f}": "fetch" for f in range(3)}
+    with pytest.raises(ValueError, match="no scored rows"):
+        fit_calibration({"frames": []})

@@ -3,7 +3,7 @@
 Each module holds a group of verbs, their parsers beside their handlers: :mod:`.generate`
 (``demo``, ``generate``, ``merge``, ``scenes``), :mod:`.data` (``verify``, ``stats``,
 ``splits``, ``export``, ``objects``, ``config``), :mod:`.evaluation` (``check-submission``,
-``evaluate``, ``baseline``, ``leaderboard``), :mod:`.learning` (``train``, ``predict``),
+``evaluate``, ``baseline``, ``leaderboard``), :mod:`.learning` (``train``, ``predict``, ``select``),
 :mod:`.studies` (``ablation``, ``show``,
 ``corner-cases``, ``view``). Library code logs; these modules print.
 """

@@ -1,9 +1,13 @@
-"""Verbs of the learned baselines: ``train`` and ``predict`` (:mod:`simmees.learning`)."""
+"""Verbs of the learned baselines: ``train``, ``predict`` and ``select``
+(:mod:`simmees.learning`)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+from collections import Counter
+from pathlib import Path
 
 __all__ = ["add_parsers"]
 
@@ -21,15 +25,33 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_predict(args: argparse.Namespace) -> int:
     from simmees.learning.predict import predict
 
+    cal = json.loads(Path(args.calibration).read_text()) if args.calibration else None
     res = predict(args.checkpoints, args.data, args.out, split=args.split, device=args.device,
-                  points=args.points, per_frame=args.per_frame)
+                  points=args.points, per_frame=args.per_frame,
+                  cloud_check=not args.no_cloud_check, calibration=cal)
     counts = ", ".join(f"{k} {v} frames" for k, v in res["frames"].items())
     print(f"submission: {args.out} ({counts}); learned choice: {args.out}/selection.json")
     return 0
 
 
+def _cmd_select(args: argparse.Namespace) -> int:
+    from simmees.learning.selection import fit_calibration, select
+
+    cal = fit_calibration(args.calibrate_on)
+    sel = select(args.submission, cal)
+    out = Path(args.out) if args.out else Path(args.submission) / "selection.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(sel, indent=1) + "\n")
+    cal_path = out.with_name("calibration.json")
+    cal_path.write_text(json.dumps(cal, indent=1) + "\n")
+    counts = Counter(sel.values())
+    print(f"selection: {out} ({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}); "
+          f"calibration: {cal_path}")
+    return 0
+
+
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """Register ``train`` and ``predict`` on the subparsers ``sub``."""
+    """Register ``train``, ``predict`` and ``select`` on the subparsers ``sub``."""
     p = sub.add_parser("train", help="train the learned per-point baseline of one end effector")
     p.add_argument("--data", required=True, help="dataset folder")
     p.add_argument("--end-effector", dest="end_effector", required=True,
@@ -63,4 +85,19 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--per-frame", type=int, default=50,
                    help="grasps written per frame and end effector (default 50)")
     p.add_argument("--device", default="auto", help="auto (cuda when there is one), cpu, cuda")
+    p.add_argument("--no-cloud-check", action="store_true",
+                   help="parallel jaws: write each point's most likely grasp without checking it "
+                        "against the frame's cloud (default: checked, CloudGraspCheck)")
+    p.add_argument("--calibration", help="calibration.json of `simmees select`: the per-frame "
+                   "choice compares calibrated top scores")
     p.set_defaults(func=_cmd_predict)
+
+    p = sub.add_parser("select", help="the learned per-frame end-effector choice, calibrated on "
+                       "the evaluator's verdicts of another split (simmees.learning.selection)")
+    p.add_argument("submission", help="submission folder of `simmees predict` (all end effectors)")
+    p.add_argument("--calibrate-on", dest="calibrate_on", required=True,
+                   help="results JSON of `simmees evaluate` on a split the networks were not "
+                        "trained on (e.g. the val split's predictions)")
+    p.add_argument("--out", help="selection JSON (default SUBMISSION/selection.json; "
+                   "calibration.json is written beside it)")
+    p.set_defaults(func=_cmd_select)

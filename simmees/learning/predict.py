@@ -19,7 +19,14 @@ calibrated alike for every end effector), the object points (world z above
   rotation class's centre angle from y0 = normalise((−x_y, x_x, 0)) (the convention of
   :mod:`simmees.datasets.dense`), origin = the point (the candidates' origin is their surface
   point), depth = the predicted depth class's centre, width = the gripper's largest opening (what
-  every stored candidate uses).
+  every stored candidate uses). With ``cloud_check`` (default) a point's grasp must also pass
+  :class:`~simmees.learning.cloud_check.CloudGraspCheck` on the frame's observed cloud (no
+  observed point inside the gripper, none below the ground, points between the pads): the
+  point's three most likely rotation classes are tried, each at the predicted depth class and
+  one shallower, the first that passes is its row, and a point with none gives no row (the
+  suppression and the ``per_frame`` limit count the rows kept). GraspNet-baseline filters its
+  network's grasps the same way; a single view cannot see what hides behind the surface, so a
+  row that passes may still collide.
 
 ``OUT/selection.json`` maps ``"<scene>/<frame>"`` to the end effector whose best row has the
 highest predicted score (the learned modular choice; ``simmees evaluate --selection``).
@@ -40,6 +47,7 @@ from scipy.spatial import cKDTree
 from simmees.datasets import CUPS, collate
 from simmees.datasets.dense import FINGER_DEPTH, MAX_WIDTH, view_directions
 from simmees.eval.submission import row_width, write_frame
+from simmees.learning.cloud_check import GROUND_Z, CloudGraspCheck
 from simmees.learning.features import PCA_NORMAL_COLUMNS, RADII, local_shape_features
 from simmees.learning.models import point_features
 from simmees.learning.train import load_checkpoint, make_dataset, resolve_device
@@ -47,7 +55,8 @@ from simmees.learning.train import load_checkpoint, make_dataset, resolve_device
 __all__ = ["GROUND_Z", "nms_order", "decode_grasps", "predict"]
 
 log = logging.getLogger(__name__)
-GROUND_Z = 0.004  # m: points this low are the ground, never submitted (as the baselines do)
+#: parallel jaws: points of the cloud the grasps are checked against (:class:`CloudGraspCheck`)
+CHECK_POINTS = 16384
 
 
 def nms_order(points: np.ndarray, scores: np.ndarray, radius: float, limit: int) -> np.ndarray:
@@ -95,7 +104,7 @@ def decode_grasps(points: np.ndarray, view: np.ndarray, rotation: np.ndarray,
 
 def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
           device: torch.device, per_frame: int, nms: float, seed: int = 0,
-          normal_radius: float = 0.015) -> np.ndarray:
+          normal_radius: float = 0.015, check: CloudGraspCheck | None = None) -> np.ndarray:
     pts, nrm = sample["points"].astype(np.float64), sample["normals"].astype(np.float64)
     version = int(ckpt.get("features", 1))
     if version == 2:
@@ -119,22 +128,99 @@ def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
     score = torch.sigmoid(logits[0] - shift).cpu().numpy().astype(np.float64)
     cam = sample["cam_pose"].astype(np.float64)
     off = np.flatnonzero(pts @ cam[2, :3] + cam[2, 3] > GROUND_Z)
-    keep = off[nms_order(pts[off], score[off], nms, per_frame)]
     if name in CUPS:
+        keep = off[nms_order(pts[off], score[off], nms, per_frame)]
         return np.column_stack([score[keep], nrm[keep], pts[keep], np.zeros(len(keep))])
-    with torch.no_grad():
-        cls = {k: v.argmax(-1).cpu().numpy() for k, v in model.classify(feats[0, keep]).items()}
     d = ckpt["dense"]
-    approach = -nrm[keep] if version == 2 else None
-    poses, depth = decode_grasps(pts[keep], cls["view"], cls["rotation"], cls["depth"],
-                                 d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name],
-                                 approach=approach)
-    n = len(keep)
     from simmees.assets.end_effectors import get_end_effector  # trimesh: only when predicting
 
-    height = get_end_effector(name).spec.pad_height
-    return np.column_stack([score[keep], np.full(n, MAX_WIDTH[name]), np.full(n, height), depth,
-                            poses[:, :3, :3].reshape(n, 9), poses[:, :3, 3], np.zeros(n)])
+    spec = get_end_effector(name).spec
+    if check is None:
+        keep = off[nms_order(pts[off], score[off], nms, per_frame)]
+        with torch.no_grad():
+            cls = {k: v.argmax(-1).cpu().numpy()
+                   for k, v in model.classify(feats[0, keep]).items()}
+        poses, depth = decode_grasps(pts[keep], cls["view"], cls["rotation"], cls["depth"],
+                                     d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name],
+                                     approach=-nrm[keep] if version == 2 else None)
+    else:
+        keep, poses, depth = _checked_grasps(model, feats[0], pts, nrm, score, off, d, name,
+                                             version, check, per_frame, nms)
+    n = len(keep)
+    return np.column_stack([score[keep], np.full(n, MAX_WIDTH[name]), np.full(n, spec.pad_height),
+                            depth, poses[:, :3, :3].reshape(n, 9), poses[:, :3, 3], np.zeros(n)])
+
+
+#: parallel jaws with a cloud check: grasps tried per point (its best rotation classes, each at
+#: the best depth class and at the next), and points looked at per row wanted
+ROTATIONS_TRIED = 6
+DEPTHS_TRIED = 2
+POINTS_PER_ROW = 20
+
+
+def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.ndarray,
+                    score: np.ndarray, off: np.ndarray, d: dict[str, Any], name: str,
+                    version: int, check: CloudGraspCheck, per_frame: int, nms: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Parallel jaws: (point indices (n,), poses (n, 4, 4), depths (n,)) of the best-scored
+    object points whose grasp passes ``check``, greedy ``nms`` apart, at most ``per_frame``.
+
+    Per point the candidates are its ``ROTATIONS_TRIED`` most likely rotation classes, each at
+    its most likely depth class and the next shallower one (a grasp that hits the object deep may
+    fit shallower), in that order; the point takes the first that passes. Points are looked at in
+    descending score, at most ``POINTS_PER_ROW`` × ``per_frame`` of them, in chunks: a chunk's
+    points within ``nms`` of a better one of the chunk or of a kept row are not tried."""
+    order = off[np.argsort(-score[off], kind="stable")][:max(1, POINTS_PER_ROW * per_frame)]
+    keep: list[int] = []
+    chosen_p: list[np.ndarray] = []
+    chosen_d: list[float] = []
+    tree_pts = np.zeros((0, 3))
+    chunk = 64
+    for start in range(0, len(order), chunk):
+        idx = order[start:start + chunk]
+        if len(tree_pts):   # points already inside a kept grasp's suppression radius: skip
+            far = cKDTree(tree_pts).query(pts[idx], distance_upper_bound=nms)[0] > nms
+            idx = idx[far]
+        # the chunk's own suppression first: only points apart from each other are tried (a
+        # point beside a better-scored one would be suppressed if that one passes)
+        idx = idx[np.sort(nms_order(pts[idx], score[idx], nms, len(idx)))]
+        if not len(idx):
+            continue
+        with torch.no_grad():
+            cls = model.classify(feats[idx])
+        rot = cls["rotation"].argsort(-1, descending=True).cpu().numpy()[:, :ROTATIONS_TRIED]
+        dep = cls["depth"].argmax(-1).cpu().numpy()
+        view = cls["view"].argmax(-1).cpu().numpy()
+        tries = [(rot[:, r], np.maximum(dep - s, 0)) for r in range(rot.shape[1])
+                 for s in range(DEPTHS_TRIED)]
+        found = np.full(len(idx), -1)       # per point: the first try that passes
+        poses = np.zeros((len(idx), 4, 4))
+        depths = np.zeros(len(idx))
+        for t, (r, dd) in enumerate(tries):
+            pending = np.flatnonzero(found < 0)  # only the points no earlier try placed
+            if not len(pending):
+                break
+            P, depth = decode_grasps(pts[idx[pending]], view[pending], r[pending], dd[pending],
+                                     d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name],
+                                     approach=-nrm[idx[pending]] if version == 2 else None)
+            ok = check.check(P, MAX_WIDTH[name], depth)
+            hit = pending[ok]
+            found[hit], poses[hit], depths[hit] = t, P[ok], depth[ok]
+        for j, i in enumerate(idx):         # idx is in descending score
+            if len(keep) == per_frame:
+                break
+            if found[j] < 0 or (keep and min(np.linalg.norm(pts[k] - pts[i]) for k in keep)
+                                <= nms):
+                continue
+            keep.append(int(i))
+            chosen_p.append(poses[j])
+            chosen_d.append(float(depths[j]))
+        if len(keep) == per_frame:
+            break
+        tree_pts = pts[keep] if keep else tree_pts
+    if not keep:
+        return np.zeros(0, np.int64), np.zeros((0, 4, 4)), np.zeros(0)
+    return np.asarray(keep, np.int64), np.stack(chosen_p), np.asarray(chosen_d)
 
 
 def normal_radius(name: str, config: dict[str, Any]) -> float:
@@ -153,10 +239,17 @@ def normal_radius(name: str, config: dict[str, Any]) -> float:
 
 def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
             split: str = "test", device: str = "auto", points: int | None = None,
-            per_frame: int = 50, nms: float = 0.02) -> dict[str, Any]:
+            per_frame: int = 50, nms: float = 0.02, cloud_check: bool = True,
+            calibration: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
     """Write every checkpoint's rows for ``split`` under ``out`` and ``out/selection.json``;
     returns ``{"frames": {ee: n}, "selection": {...}}``. ``points`` per cloud: default the
-    checkpoint's training ``points`` (the local-shape features depend on the density)."""
+    checkpoint's training ``points`` (the local-shape features depend on the density).
+    ``cloud_check``: parallel-jaw grasps only where they pass :class:`CloudGraspCheck` on the
+    frame's cloud (``CHECK_POINTS`` points of the same crop); False: each point's most likely
+    grasp, unchecked. ``calibration`` (:func:`simmees.learning.selection.fit_calibration`):
+    the choice compares the end effectors' calibrated top scores instead of the raw ones."""
+    from simmees.learning.selection import calibrated
+
     out = Path(out)
     dev = resolve_device(device)
     best: dict[str, tuple[float, str]] = {}
@@ -168,17 +261,26 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
         ds = make_dataset(data, name, split, n_pts, seed=0)
         ds.dense_labels = None  # labels are not read when predicting
         radius = normal_radius(name, ds.config)
+        dense = None
+        if cloud_check and name not in CUPS:
+            dense = make_dataset(data, name, split, CHECK_POINTS, seed=0)
+            dense.dense_labels = None
         for i in range(len(ds)):
             m = ds.meta(i)
             try:
+                check = None
+                if dense is not None:
+                    seen = dense[i]
+                    check = CloudGraspCheck(name, seen["points"], seen["cam_pose"])
                 rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms, seed=i,
-                             normal_radius=radius)
+                             normal_radius=radius, check=check)
             except ValueError as exc:  # no point left in the crop: an empty frame
                 log.warning("%s: %s", name, exc)
                 rows = np.zeros((0, row_width(name)))
             write_frame(out, name, m["scene_id"], m["frame_id"], rows)
             key = f"{m['scene_id']}/{m['frame_id']}"
-            top = float(rows[:, 0].max()) if len(rows) else -1.0
+            top = calibrated(float(rows[:, 0].max()), (calibration or {}).get(name)) \
+                if len(rows) else -1.0
             if key not in best or top > best[key][0]:
                 best[key] = (top, name)
         frames[name] = len(ds)
