@@ -15,6 +15,7 @@ cat > "$WORK/suction.toml" <<'TOML'
 preset = "demo"
 end_effectors = ["suction_15mm"]
 [scene]
+min_objects = 1
 max_objects = 8
 [frames]
 frames_per_scene = 4

@@ -538,8 +538,13 @@ def _demo() -> Config:
     # sized for `simmees demo` (all four end effectors, ablations on) to finish in a few
     # minutes on 2 cores: dynamics trials (~0.4 s each) dominate, so few candidates per object
     cfg = Config(num_scenes=4)
-    cfg.scene.max_objects = 6
-    cfg.frames.frames_per_scene = 4
+    # 4-8 objects per pile: with fewer (1-6 gave 7 objects in the 4 scenes) the ablation rows
+    # (single-object dynamics, the primitive gripper) equalled the method's
+    cfg.scene.min_objects = 4
+    cfg.scene.max_objects = 8
+    # 2 frames per scene: the leaderboard re-simulates 50 rows per frame and end effector for
+    # each of its 4 methods, which is most of the demo's time (4 frames: 9 min on 2 cores)
+    cfg.frames.frames_per_scene = 2
     # The paper's rho goes to 10 m, where a 640x480 frame sees the pile as a few pixels; the
     # demo keeps the camera within 1.5 m so its few frames show usable point clouds.
     cfg.frames.viewpoint.rho_range = (0.5, 1.5)

@@ -8,6 +8,7 @@ def tiny_toml(*, ablations: bool = False, max_objects: int = 3, frames: int = 2,
     return f"""preset = "demo"
 ablations = {str(ablations).lower()}
 [scene]
+min_objects = 1
 max_objects = {max_objects}
 [frames]
 frames_per_scene = {frames}
