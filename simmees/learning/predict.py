@@ -22,11 +22,11 @@ calibrated alike for every end effector), the object points (world z above
   every stored candidate uses). With ``cloud_check`` (default) a point's grasp must also pass
   :class:`~simmees.learning.cloud_check.CloudGraspCheck` on the frame's observed cloud (no
   observed point inside the gripper, none below the ground, points between the pads): the
-  point's three most likely rotation classes are tried, each at the predicted depth class and
-  one shallower, the first that passes is its row, and a point with none gives no row (the
-  suppression and the ``per_frame`` limit count the rows kept). GraspNet-baseline filters its
-  network's grasps the same way; a single view cannot see what hides behind the surface, so a
-  row that passes may still collide.
+  point's ``ROTATIONS_TRIED`` (6) most likely rotation classes are tried, each at the predicted
+  depth class and one shallower, the first that passes is its row, and a point with none gives
+  no row (the suppression and the ``per_frame`` limit count the rows kept). GraspNet-baseline
+  filters its network's grasps the same way; a single view cannot see what hides behind the
+  surface, so a row that passes may still collide.
 
 ``OUT/selection.json`` maps ``"<scene>/<frame>"`` to the end effector whose best row has the
 highest predicted score (the learned modular choice; ``simmees evaluate --selection``).
