@@ -35,15 +35,15 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 
 def _cmd_select(args: argparse.Namespace) -> int:
+    from simmees._io import write_json_atomic
     from simmees.learning.selection import fit_calibration, select
 
     cal = fit_calibration(args.calibrate_on)
     sel = select(args.submission, cal)
     out = Path(args.out) if args.out else Path(args.submission) / "selection.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(sel, indent=1) + "\n")
-    cal_path = out.with_name("calibration.json")
-    cal_path.write_text(json.dumps(cal, indent=1) + "\n")
+    write_json_atomic(out, sel, indent=1)
+    cal_path = write_json_atomic(out.with_name("calibration.json"), cal, indent=1)
     counts = Counter(sel.values())
     print(f"selection: {out} ({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}); "
           f"calibration: {cal_path}")

@@ -172,17 +172,16 @@ def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.nd
     points within ``nms`` of a better one of the chunk or of a kept row are not tried."""
     order = off[np.argsort(-score[off], kind="stable")][:max(1, POINTS_PER_ROW * per_frame)]
     keep: list[int] = []
-    chosen_p: list[np.ndarray] = []
-    chosen_d: list[float] = []
-    tree_pts = np.zeros((0, 3))
+    chosen: list[tuple[np.ndarray, float]] = []     # (pose, depth) of each kept point
     chunk = 64
     for start in range(0, len(order), chunk):
         idx = order[start:start + chunk]
-        if len(tree_pts):   # points already inside a kept grasp's suppression radius: skip
-            far = cKDTree(tree_pts).query(pts[idx], distance_upper_bound=nms)[0] > nms
+        if keep:   # points inside a kept row's suppression radius are not tried
+            far = cKDTree(pts[keep]).query(pts[idx], distance_upper_bound=nms)[0] > nms
             idx = idx[far]
-        # the chunk's own suppression first: only points apart from each other are tried (a
-        # point beside a better-scored one would be suppressed if that one passes)
+        # the chunk's own suppression: only points apart from each other are tried (a point
+        # beside a better-scored one would be suppressed if that one passes), so every point
+        # that passes below is a row
         idx = idx[np.sort(nms_order(pts[idx], score[idx], nms, len(idx)))]
         if not len(idx):
             continue
@@ -191,36 +190,30 @@ def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.nd
         rot = cls["rotation"].argsort(-1, descending=True).cpu().numpy()[:, :ROTATIONS_TRIED]
         dep = cls["depth"].argmax(-1).cpu().numpy()
         view = cls["view"].argmax(-1).cpu().numpy()
-        tries = [(rot[:, r], np.maximum(dep - s, 0)) for r in range(rot.shape[1])
-                 for s in range(DEPTHS_TRIED)]
-        found = np.full(len(idx), -1)       # per point: the first try that passes
+        placed = np.zeros(len(idx), bool)
         poses = np.zeros((len(idx), 4, 4))
         depths = np.zeros(len(idx))
-        for t, (r, dd) in enumerate(tries):
-            pending = np.flatnonzero(found < 0)  # only the points no earlier try placed
-            if not len(pending):
-                break
-            P, depth = decode_grasps(pts[idx[pending]], view[pending], r[pending], dd[pending],
-                                     d["views"], d["rotations"], d["depths"], FINGER_DEPTH[name],
-                                     approach=-nrm[idx[pending]] if version == 2 else None)
-            ok = check.check(P, MAX_WIDTH[name], depth)
-            hit = pending[ok]
-            found[hit], poses[hit], depths[hit] = t, P[ok], depth[ok]
-        for j, i in enumerate(idx):         # idx is in descending score
-            if len(keep) == per_frame:
-                break
-            if found[j] < 0 or (keep and min(np.linalg.norm(pts[k] - pts[i]) for k in keep)
-                                <= nms):
-                continue
-            keep.append(int(i))
-            chosen_p.append(poses[j])
-            chosen_d.append(float(depths[j]))
+        for r in range(rot.shape[1]):
+            for shallower in range(DEPTHS_TRIED):
+                pending = np.flatnonzero(~placed)   # only points no earlier try placed
+                if not len(pending):
+                    break
+                P, depth = decode_grasps(pts[idx[pending]], view[pending], rot[pending, r],
+                                         np.maximum(dep[pending] - shallower, 0), d["views"],
+                                         d["rotations"], d["depths"], FINGER_DEPTH[name],
+                                         approach=-nrm[idx[pending]] if version == 2 else None)
+                ok = check.check(P, MAX_WIDTH[name], depth)
+                hit = pending[ok]
+                placed[hit], poses[hit], depths[hit] = True, P[ok], depth[ok]
+        for j in np.flatnonzero(placed)[:per_frame - len(keep)]:   # in descending score
+            keep.append(int(idx[j]))
+            chosen.append((poses[j], float(depths[j])))
         if len(keep) == per_frame:
             break
-        tree_pts = pts[keep] if keep else tree_pts
     if not keep:
         return np.zeros(0, np.int64), np.zeros((0, 4, 4)), np.zeros(0)
-    return np.asarray(keep, np.int64), np.stack(chosen_p), np.asarray(chosen_d)
+    return (np.asarray(keep, np.int64), np.stack([p for p, _ in chosen]),
+            np.asarray([dd for _, dd in chosen]))
 
 
 def normal_radius(name: str, config: dict[str, Any]) -> float:
@@ -264,7 +257,8 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
         dense = None
         if cloud_check and name not in CUPS:
             dense = make_dataset(data, name, split, CHECK_POINTS, seed=0)
-            dense.dense_labels = None
+            # the check needs positions only: no labels, normals or colours computed or read
+            dense.dense_labels, dense.normals, dense.colors = None, False, False
         for i in range(len(ds)):
             m = ds.meta(i)
             try:

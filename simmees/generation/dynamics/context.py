@@ -155,12 +155,14 @@ class TrialContext:
             pb.setPhysicsEngineParameter(numSolverIterations=int(n), physicsClientId=self.c)
             self._iterations = n
 
-    def light_target(self, target: int) -> bool:
-        """True when a parallel-jaw trial on body ``target`` needs ``cfg.jaw_light_iterations``:
-        the target (mass as simulated) is lighter than ``cfg.jaw_light_mass``."""
+    def trial_iterations(self, target: int) -> int:
+        """Solver iterations per step of a trial on body ``target``: ``cfg.solver_iterations``,
+        or at least ``cfg.jaw_light_iterations`` for parallel jaws on a target (mass as
+        simulated) lighter than ``cfg.jaw_light_mass``."""
         cfg = self.cfg
-        return bool(self.gripper.fingers) and cfg.jaw_light_iterations > 0 and \
-            self.dynamics[target][0] < cfg.jaw_light_mass
+        light = bool(self.gripper.fingers) and self.dynamics[target][0] < cfg.jaw_light_mass
+        return max(cfg.jaw_light_iterations, cfg.solver_iterations) if light \
+            else cfg.solver_iterations
 
     def begin(self, target: int, sweeps: list[Sweep] | None = None,
               grasp: np.ndarray | None = None) -> float:
@@ -192,9 +194,7 @@ class TrialContext:
         self.floating = None
         if target in self.held:
             self.freeze([target])
-        cfg = self.cfg
-        self._trial_iterations = max(cfg.jaw_light_iterations, cfg.solver_iterations) \
-            if self.light_target(target) else cfg.solver_iterations
+        self._trial_iterations = self.trial_iterations(target)
         self.solver_phase("approach")
         return self.body_pose(target)[2, 3]
 
