@@ -168,8 +168,16 @@ class CandidateConfig:
     grasp_points_per_object: int = 300
     #: neighbourhood radius for the Darboux frame (sum of n n^T)
     darboux_radius: float = 0.015
-    #: in-plane rotations about the approach axis, uniform in [0, 2 pi)
+    #: in-plane rotations about the approach axis per point, each uniform in [0, 2 pi) (the
+    #: paper's "uniformly between 0 and 2 pi"), jointly spread over one symmetry period
     grasp_rotations: int = 12
+    #: the parallel jaws' rotational symmetry about the approach axis: they look the same
+    #: after a turn of 2 pi / n, so a point's rotations are spread evenly over [0, 2 pi / n)
+    #: (one random offset per point) and each gets a random multiple of 2 pi / n on top; with
+    #: 2 (the built-in jaws) every rotation of a point is a distinct grasp. 1 spreads them over
+    #: the full turn, as versions before it did: with an even count, rotations k and
+    #: k + count / 2 are then one grasp twice (the same verdicts, measured)
+    grasp_rotation_symmetry: int = 2
     #: standoffs uniform in [0, finger depth]
     grasp_standoffs: int = 4
 
@@ -399,6 +407,7 @@ RULES: dict[str, str] = {
     "candidates.suction_points_per_object": "int>=0",
     "candidates.grasp_points_per_object": "int>=0", "candidates.darboux_radius": ">0",
     "candidates.grasp_rotations": "int>=1", "candidates.grasp_standoffs": "int>=1",
+    "candidates.grasp_rotation_symmetry": "int>=1",
     "collision.min_points_between_fingers": "int>=0", "collision.tolerance": ">=0",
     "seal.rings": "int>=1", "seal.vertices_per_ring": "int>=3", "seal.max_spring_strain": ">0",
     "seal.dexnet_vertices": "int>=3", "seal.dexnet_apex_height_ratio": ">0",
@@ -655,15 +664,16 @@ def config_from_dict(data: dict[str, Any], base: Config | None = None) -> Config
 def config_from_manifest(data: dict[str, Any]) -> Config:
     """The :class:`Config` a dataset was made with, from its manifest's ``config`` table.
 
-    Unlike :func:`config_from_dict` (user files: a missing key takes today's default), a dynamics
-    setting missing from a manifest was written by a version before the setting existed, so it
-    takes the value that reproduces that version's trials (:data:`_LATER_DYNAMICS`): the judge
-    re-simulates an older dataset as it was made."""
+    Unlike :func:`config_from_dict` (user files: a missing key takes today's default), a
+    candidate or dynamics setting missing from a manifest was written by a version before the
+    setting existed, so it takes the value that reproduces that version's data (:data:`_LATER`):
+    the judge re-simulates an older dataset as it was made."""
     data = copy.deepcopy(data)
-    dyn = data.get("dynamics")
-    if isinstance(dyn, dict):
-        for name, before in _LATER_DYNAMICS.items():
-            dyn.setdefault(name, before)
+    for section, later in _LATER.items():
+        table = data.get(section)
+        if isinstance(table, dict):
+            for name, before in later.items():
+                table.setdefault(name, before)
     return config_from_dict(data)
 
 
@@ -741,6 +751,11 @@ _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop
                    # the light-target solver iterations: a dataset made before them had none,
                    # so the default (300) hashes differently (its jaw labels differ)
                    "jaw_light_mass": 0.25, "jaw_light_iterations": 0}
+#: CandidateConfig fields added after datasets were hashed, with the value that reproduces the
+#: candidates of the versions before them
+_LATER_CANDIDATES = {"grasp_rotation_symmetry": 1}
+#: config section -> its later fields (:func:`config_hash`, :func:`config_from_manifest`)
+_LATER = {"candidates": _LATER_CANDIDATES, "dynamics": _LATER_DYNAMICS}
 
 
 def config_hash(cfg: Config) -> str:
@@ -751,10 +766,11 @@ def config_hash(cfg: Config) -> str:
         data.pop("end_effector_specs", None)
     for key in HASH_NEUTRAL:  # how a dataset is computed, not what it holds
         data.pop(key, None)
-    # the floor-drop and fast-path solver settings came later: at their defaults they leave the
-    # hash as it was
-    for name, default in _LATER_DYNAMICS.items():
-        if data["dynamics"].get(name) == default:
-            data["dynamics"].pop(name)
+    # settings that came later leave the hash as it was at the value that reproduces the
+    # versions before them
+    for section, later in _LATER.items():
+        for name, before in later.items():
+            if data[section].get(name) == before:
+                data[section].pop(name)
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

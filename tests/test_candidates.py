@@ -86,8 +86,12 @@ def test_grasp_candidates_follow_the_frame_convention():
     assert np.all((c.depths >= 0) & (c.depths <= ee.spec.finger_depth))
     assert np.all((c.angles >= 0) & (c.angles < 2 * np.pi))
     np.testing.assert_allclose(c.widths, ee.spec.max_width)
+    # the jaws look the same after a half turn: a point's 6 rotations are evenly spread modulo
+    # pi (pi / 6 apart), each angle still anywhere in [0, 2 pi)
     per_point = c.angles.reshape(20, 6, 3)[:, :, 0]
-    np.testing.assert_allclose(np.diff(np.sort(per_point, axis=1), axis=1), np.pi / 3, atol=1e-9)
+    np.testing.assert_allclose(np.diff(np.sort(per_point % np.pi, axis=1), axis=1), np.pi / 6,
+                               atol=1e-9)
+    assert np.any(per_point > np.pi)
     sub = c.subset(c.depths < 0.03)
     assert 0 < len(sub) < len(c) and sub.poses.shape[0] == len(sub)
 
@@ -135,3 +139,29 @@ def test_frames_rotate_with_the_cloud(seed):
     # on a box face every neighbour normal is the face normal: v1 is exactly the normal
     flat = np.einsum("ni,ni->n", surf.frames[:, :, 0], surf.normals) > 0.999
     assert flat.mean() > 0.5
+
+
+def test_no_two_rotations_of_a_point_are_the_same_jaw_grasp():
+    """Regression: the rotations were spread over the full turn, so with an even count rotation
+    k and k + count / 2 of a point were one grasp twice (the jaws look the same after a half
+    turn; every stored collision verdict of such pairs agreed). ``symmetry=1`` is that sampler,
+    draw for draw."""
+    p, n = sphere_cloud()
+    ids = np.full(len(p), 1)
+    surf = sample_surface_points(p, n, ids, 25, 0.015, np.random.default_rng(0))
+    ee = get_end_effector("fetch")
+    c = grasp_candidates(surf, ee, rotations=12, standoffs=2, rng=np.random.default_rng(5))
+    per_point = (c.angles.reshape(25, 12, 2)[:, :, 0] % np.pi)
+    gaps = np.diff(np.sort(per_point, axis=1), axis=1)
+    assert gaps.min() > np.pi / 12 - 1e-9  # distinct modulo the half turn
+    old = grasp_candidates(surf, ee, rotations=12, standoffs=2, rng=np.random.default_rng(5),
+                           symmetry=1)
+    old_pp = old.angles.reshape(25, 12, 2)[:, :, 0]
+    np.testing.assert_allclose((old_pp[:, 6:] - old_pp[:, :6]), np.pi, atol=1e-9)  # duplicates
+    # the old sampler's draws: the offset and the standoffs are the first draws of the stream
+    rng = np.random.default_rng(5)
+    offset = rng.random((25, 1))
+    np.testing.assert_allclose(old_pp, (np.arange(12)[None, :] + offset) * (2 * np.pi / 12))
+    np.testing.assert_allclose(c.depths, old.depths)
+    with pytest.raises(ValueError, match="symmetry must be >= 1"):
+        grasp_candidates(surf, ee, rotations=4, standoffs=1, rng=rng, symmetry=0)

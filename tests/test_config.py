@@ -14,6 +14,7 @@ from simmees.config import (
     get_preset,
     load_config,
     save_config,
+    validate_config,
 )
 
 
@@ -250,3 +251,23 @@ def test_a_manifest_without_a_later_dynamics_setting_reads_as_it_was_made():
     assert config_hash(user) != old_hash
     # a manifest written now keeps its setting
     assert config_from_manifest(config_to_dict(Config())).dynamics.jaw_light_iterations == 300
+
+
+def test_a_manifest_without_the_rotation_symmetry_reads_as_the_full_turn_sampler():
+    """Datasets made before ``candidates.grasp_rotation_symmetry`` spread the jaw rotations over
+    the full turn: their manifest reads as ``1`` and keeps its hash; today's default (2) hashes
+    differently (its candidates differ)."""
+    from simmees.config import config_from_manifest, config_to_dict
+
+    data = config_to_dict(Config())
+    del data["candidates"]["grasp_rotation_symmetry"]
+    made = config_from_manifest(data)
+    assert made.candidates.grasp_rotation_symmetry == 1
+    full = Config()
+    full.candidates.grasp_rotation_symmetry = 1
+    assert config_hash(made) == config_hash(full) != config_hash(Config())
+    assert config_from_dict(data).candidates.grasp_rotation_symmetry == 2
+    bad = Config()
+    bad.candidates.grasp_rotation_symmetry = 0
+    with pytest.raises(ConfigError, match="grasp_rotation_symmetry"):
+        validate_config(bad)

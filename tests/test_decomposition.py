@@ -168,7 +168,9 @@ def start_depths(name: str, n: int = 60) -> np.ndarray:
     points, face = trimesh.sample.sample_surface_even(geo.mesh(1), 4000, seed=0)
     normals = geo.mesh(1).face_normals[face]
     fetch = get_end_effector("fetch")
-    cc = CandidateConfig(grasp_points_per_object=200, grasp_rotations=8, grasp_standoffs=2)
+    # the full-turn rotations these bounds were measured with (the subject is the shapes)
+    cc = CandidateConfig(grasp_points_per_object=200, grasp_rotations=8, grasp_standoffs=2,
+                         grasp_rotation_symmetry=1)
     cand = sample_candidates(points, normals, np.ones(len(points), np.int32), fetch, cc,
                              np.random.default_rng(0))
     free = check_gripper_collision(geo, fetch, cand.poses, cand.widths, cand.depths,

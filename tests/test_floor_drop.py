@@ -155,11 +155,13 @@ def test_faithful_config_and_default_hash():
               "fast_residual_threshold", "fast_contact_processing", "jaw_solver_iterations",
               "jaw_friction_combine", "finger_friction", "jaw_light_mass", "jaw_light_iterations"):
         data["dynamics"].pop(k)
+    data["candidates"].pop("grasp_rotation_symmetry")
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
-    # the light-target iterations (on by default) change the jaw labels and so the hash; off,
-    # the hash is the one from before all of these fields
+    # the light-target iterations and the half-turn rotations (both on by default) change the
+    # jaw labels and so the hash; off, the hash is the one from before all of these fields
     before = Config()
     before.dynamics.jaw_light_iterations = 0
+    before.candidates.grasp_rotation_symmetry = 1
     assert config_hash(before) == old.hexdigest()[:16]
     assert config_hash(Config()) != old.hexdigest()[:16]
 

@@ -247,19 +247,31 @@ def grasp_candidates(
     rotations: int,
     standoffs: int,
     rng: np.random.Generator,
+    symmetry: int = 2,
 ) -> GraspCandidates:
     """Parallel-jaw candidates: ``rotations`` × ``standoffs`` per surface point.
 
-    Rotations about the approach are stratified-uniform in [0, 2π) (one random offset per point,
-    evenly spaced), standoffs stratified-uniform in [0, finger_depth]; so each is marginally
-    uniform while covering the range evenly. Width = the gripper's max opening.
+    Rotations about the approach are evenly spaced over one symmetry period [0, 2π /
+    ``symmetry``) with one random offset per point, and each gets a random whole number of
+    periods on top; standoffs stratified-uniform in [0, finger_depth]. So each angle and
+    standoff is marginally uniform (angles in [0, 2π)) while a point's grasps cover the
+    distinct ones evenly: with ``symmetry`` 2 (jaws that look the same after a half turn, as
+    every built-in one does) no two rotations of a point are the same grasp. ``symmetry`` 1
+    spreads them over the full turn (the sampler before
+    ``CandidateConfig.grasp_rotation_symmetry``; the same draws). Width = the gripper's max
+    opening.
     """
     if end_effector.is_suction:
         raise ValueError(f"{end_effector.name} is a suction cup; use suction_candidates")
     m, nr, ns = len(surface), int(rotations), int(standoffs)
+    if int(symmetry) < 1:
+        raise ValueError(f"symmetry must be >= 1, got {symmetry}")
+    period = 2 * np.pi / int(symmetry)
     d = end_effector.spec.finger_depth
-    ang = (np.arange(nr)[None, :] + rng.random((m, 1))) * (2 * np.pi / nr)  # (m, nr)
+    ang = (np.arange(nr)[None, :] + rng.random((m, 1))) * (period / nr)  # (m, nr)
     std = (np.arange(ns)[None, :] + rng.random((m, ns))) * (d / ns)  # (m, ns)
+    if symmetry > 1:  # drawn after the standoffs: symmetry 1 keeps the earlier draws
+        ang = ang + period * rng.integers(0, int(symmetry), size=(m, nr))
     x = -surface.frames[:, :, 0]
     v2 = surface.frames[:, :, 1]
     w = np.cross(x, v2)
@@ -315,4 +327,4 @@ def sample_candidates(
     surf = sample_surface_points(points, normals, instance_ids, config.grasp_points_per_object,
                                  config.darboux_radius, rng)
     return grasp_candidates(surf, end_effector, config.grasp_rotations, config.grasp_standoffs,
-                            rng)
+                            rng, config.grasp_rotation_symmetry)

@@ -207,7 +207,8 @@ def analyze_scene(
                 normals=cand.normals, targets=cand.instance_ids, ablations=config.ablations,
                 timings=timings)
         else:
-            cand = grasp_candidates(s, ee, cc.grasp_rotations, cc.grasp_standoffs, rng)
+            cand = grasp_candidates(s, ee, cc.grasp_rotations, cc.grasp_standoffs, rng,
+                                    cc.grasp_rotation_symmetry)
             if timings is not None:
                 timings(f"{ee.name}/candidates", time.perf_counter() - w, time.process_time() - c)
             verdicts = analytic_verdicts(
