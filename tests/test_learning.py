@@ -296,3 +296,26 @@ def test_selection_calibrated_on_verdicts_prefers_what_succeeds(tmp_path):
     assert select(sub, cal) == {f"7/{f}": "fetch" for f in range(3)}
     with pytest.raises(ValueError, match="no scored rows"):
         fit_calibration({"frames": []})
+
+
+class _Payload:
+    """Stands in for an object a malicious checkpoint would unpickle."""
+
+
+def test_a_checkpoint_that_holds_more_than_tensors_and_values_is_not_loaded(tmp_path):
+    """Checkpoints are read with ``weights_only=True`` (before: ``False``, so loading a
+    downloaded or submitted file could run code): one holding an arbitrary object is refused
+    with the path named; the shipped ones load."""
+    from simmees.learning.pretrained import PRETRAINED_DIR
+
+    bad = tmp_path / "model.pt"
+    torch.save({"state_dict": {}, "config": {}, "classes": {}, "extra": _Payload()}, bad)
+    with pytest.raises(ValueError, match="not a simmees checkpoint of tensors"):
+        load_checkpoint(bad, "cpu")
+    torch.save({"weights": torch.zeros(2)}, bad)
+    with pytest.raises(ValueError, match="expected a dict with state_dict"):
+        load_checkpoint(bad, "cpu")
+    with pytest.raises(FileNotFoundError, match="simmees train"):
+        load_checkpoint(tmp_path / "missing.pt", "cpu")
+    model, ckpt = load_checkpoint(PRETRAINED_DIR / "fetch.pt", "cpu")
+    assert ckpt["config"]["end_effector"] == "fetch"

@@ -27,6 +27,7 @@ import dataclasses
 import json
 import logging
 import math
+import pickle
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -214,8 +215,24 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
 
 def load_checkpoint(path: str | Path, device: str = "auto"
                     ) -> tuple[PointHeads, dict[str, Any]]:
-    """(the model in eval mode on ``device``, the checkpoint dict) from ``simmees train``."""
-    ckpt = torch.load(Path(path).expanduser(), map_location="cpu", weights_only=False)
+    """(the model in eval mode on ``device``, the checkpoint dict) from ``simmees train``.
+
+    Read with ``torch.load(weights_only=True)``: a checkpoint is tensors and plain values, so
+    loading one (a downloaded or submitted file) cannot run code; a file holding anything else
+    raises ``ValueError``."""
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}; `simmees train` writes DIR/model.pt")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"{path}: not a simmees checkpoint of tensors and plain values, so "
+                         f"it is not loaded ({first}); `simmees train` writes ones that load"
+                         ) from None
+    if not isinstance(ckpt, dict) or not {"state_dict", "config", "classes"} <= set(ckpt):
+        raise ValueError(f"{path}: not a simmees checkpoint (expected a dict with state_dict, "
+                         f"config and classes); `simmees train` writes one")
     ckpt.setdefault("features", int(ckpt["config"].get("features", 1)))  # format 1: version 1
     model = PointHeads(ckpt["classes"], width=int(ckpt["config"]["width"]),
                        d_in=feature_size(int(ckpt["features"])))
