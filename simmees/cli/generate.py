@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+from simmees._io import write_json_atomic
 from simmees.cli.common import (
     CliError,
     load_cfg,
@@ -92,7 +93,7 @@ def _demo_learned(out: Path, pred: Path) -> Path | None:
     for split in ("train", "val", "test"):  # the Datasets read one split at a time
         selection.update(predict(ckpts, out, pred, split=split, device="cpu")["selection"])
     path = pred / "selection.json"
-    path.write_text(json.dumps(dict(sorted(selection.items())), indent=1) + "\n")
+    write_json_atomic(path, dict(sorted(selection.items())), indent=1)
     return path
 
 

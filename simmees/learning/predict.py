@@ -34,7 +34,6 @@ highest predicted score (the learned modular choice; ``simmees evaluate --select
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from pathlib import Path
@@ -44,6 +43,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from simmees._io import write_json_atomic
 from simmees.datasets import CUPS, collate
 from simmees.datasets.dense import FINGER_DEPTH, MAX_WIDTH, view_directions
 from simmees.eval.submission import row_width, write_frame
@@ -281,5 +281,5 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
         log.info("%s: %d frames written to %s", name, len(ds), out / name)
     selection = {k: v[1] for k, v in sorted(best.items())}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "selection.json").write_text(json.dumps(selection, indent=1) + "\n")
+    write_json_atomic(out / "selection.json", selection, indent=1)
     return {"frames": frames, "selection": selection}

@@ -24,7 +24,6 @@ a best grasp. The checkpoint ``OUT/model.pt`` holds ``state_dict``, ``config`` (
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 import pickle
@@ -38,6 +37,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader
 
+from simmees._io import write_json_atomic
 from simmees.datasets import (
     CUPS,
     GRIPPERS,
@@ -209,7 +209,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig) -> Path:
             "seconds": time.perf_counter() - t0}
     path = out / "model.pt"
     torch.save(ckpt, path)
-    (out / "config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
+    write_json_atomic(out / "config.json", ckpt["config"], indent=2)
     return path
 
 
