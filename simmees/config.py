@@ -188,6 +188,13 @@ class CollisionConfig:
 
     #: the target must put at least this many surface samples inside the closing volume
     min_points_between_fingers: int = 10
+    #: what the closing-region check asks: "pads" (``min_points_between_fingers`` target
+    #: surface samples in the box the pads sweep) or "mid_cube" (the authors' code: a cube of
+    #: ``mid_cube_size`` on the closing axis, half the finger depth behind the fingertips,
+    #: must meet an object: a target sample inside it, or its centre inside an object)
+    closing_check: str = "pads"
+    #: edge of the "mid_cube" check's cube (m; the authors' 1 cm)
+    mid_cube_size: float = 0.01
     #: collision tolerance (metres): contacts shallower than this are not collisions
     tolerance: float = 0.0005
 
@@ -409,6 +416,7 @@ RULES: dict[str, str] = {
     "candidates.grasp_rotations": "int>=1", "candidates.grasp_standoffs": "int>=1",
     "candidates.grasp_rotation_symmetry": "int>=1",
     "collision.min_points_between_fingers": "int>=0", "collision.tolerance": ">=0",
+    "collision.closing_check": "enum:pads|mid_cube", "collision.mid_cube_size": ">0",
     "seal.rings": "int>=1", "seal.vertices_per_ring": "int>=3", "seal.max_spring_strain": ">0",
     "seal.dexnet_vertices": "int>=3", "seal.dexnet_apex_height_ratio": ">0",
     "seal.ray_start_offset": ">0", "seal.approach_clearance": ">=0",
@@ -754,8 +762,11 @@ _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop
 #: CandidateConfig fields added after datasets were hashed, with the value that reproduces the
 #: candidates of the versions before them
 _LATER_CANDIDATES = {"grasp_rotation_symmetry": 1}
+#: CollisionConfig fields added after datasets were hashed (at these values: the check before)
+_LATER_COLLISION = {"closing_check": "pads", "mid_cube_size": 0.01}
 #: config section -> its later fields (:func:`config_hash`, :func:`config_from_manifest`)
-_LATER = {"candidates": _LATER_CANDIDATES, "dynamics": _LATER_DYNAMICS}
+_LATER = {"candidates": _LATER_CANDIDATES, "collision": _LATER_COLLISION,
+          "dynamics": _LATER_DYNAMICS}
 
 
 def config_hash(cfg: Config) -> str:

@@ -91,6 +91,30 @@ def test_closing_region_needs_the_target_between_the_fingers():
     assert both.tolist() == [True, False, False]
 
 
+
+def test_mid_cube_closing_check_is_the_authors_middle_box():
+    """The faithful configuration's check (the authors' code: a 1 cm cube in the middle of the
+    fingers must meet an object): a grasp reaching 1 cm past the top of a block passes the
+    pads check but not the cube (half the Fetch's 6 cm fingers behind the tips is 2 cm above
+    the block); reaching 5 cm it passes both — the cube then lies inside the 3 cm block, where
+    no surface sample is, so the containment test decides; a 6 mm plate standing between the
+    fingers passes through the samples inside the cube; no target, no pass."""
+    g = SceneGeometry.from_meshes([block((0.03, 0.03, 0.05), (0, 0, 0.025)),
+                                   block((0.006, 0.04, 0.06), (0.3, 0, 0.03))])
+    # origin on the block's top face; fingertips reach `depth` below it
+    poses = np.stack([top_down(0, 0, 0.05), top_down(0, 0, 0.05),
+                      top_down(0.3, 0, 0.06, yaw=np.pi / 2), top_down(0.15, 0, 0.05)])
+    targets, depths = [1, 1, 2, 1], np.array([0.01, 0.05, 0.05, 0.05])
+    pads = check_closing_region(g, FETCH, poses, targets, depths=depths, min_points=10)
+    cube = check_closing_region(g, FETCH, poses, targets, depths=depths, mode="mid_cube")
+    assert pads.tolist() == [True, True, True, False]
+    assert cube.tolist() == [False, True, True, False]
+    inside = closing_region_counts(g, FETCH, poses, targets, depths=depths, cube=0.01)
+    assert inside[1] == 0 and inside[2] > 0  # the block's cube is decided by containment
+    with pytest.raises(ValueError, match="unknown closing check"):
+        check_closing_region(g, FETCH, poses, targets, depths=depths, mode="box")
+
+
 def test_suction_approach():
     slab = block((0.1, 0.1, 0.03), (0, 0, 0.015))
     roof = block((0.1, 0.1, 0.01), (0.3, 0, 0.205))  # above the shaft, in the approach path

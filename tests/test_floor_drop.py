@@ -127,6 +127,9 @@ def test_faithful_config_and_default_hash():
     assert faithful_config(ablation_config(), jaw_density=50.0).dynamics.jaw_mass_scale == 0.5
     assert (d.lift_height, d.min_lift, d.move_distance) == (0.30, 0.10, 0.0)
     assert cfg.scene.friction_range == (0.0, 1.0)        # the paper's own statement is kept
+    # their analytic check's middle box, where ours counts samples between the pads
+    assert cfg.collision.closing_check == "mid_cube"
+    assert ablation_config().collision.closing_check == "pads"
     base = ablation_config()
     # PhysX's contacts where their code sets nothing; enough solver iterations for light targets
     assert (d.jaw_friction_combine, d.finger_friction, d.jaw_solver_iterations) == \
@@ -156,6 +159,8 @@ def test_faithful_config_and_default_hash():
               "jaw_friction_combine", "finger_friction", "jaw_light_mass", "jaw_light_iterations"):
         data["dynamics"].pop(k)
     data["candidates"].pop("grasp_rotation_symmetry")
+    for k in ("closing_check", "mid_cube_size"):
+        data["collision"].pop(k)
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
     # the light-target iterations and the half-turn rotations (both on by default) change the
     # jaw labels and so the hash; off, the hash is the one from before all of these fields

@@ -85,7 +85,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="the paper-faithful configuration: the authors' density (the jaws: "
                    "600 kg/m³, not their 50), floor-drop grasp trial, no shake, their lift "
                    "criteria, PhysX's finger friction, 300 solver iterations in the jaw "
-                   "trials (docs/reproduction.md)")
+                   "trials, their middle-box check between the fingers (docs/reproduction.md)")
     p.add_argument("--generation-seed", type=int, default=None,
                    help="seed of the generated scenes (default the config's, 0)")
     p.add_argument("--doc", help="also splice the result into this markdown file "

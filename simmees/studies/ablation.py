@@ -129,13 +129,17 @@ def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> C
       rule, the average (``jaw_friction_combine = "average"``, ``finger_friction = 0.5``;
       Bullet multiplies); and the solver iterates enough to keep the 60 N fingers out of light
       or thin targets (``jaw_solver_iterations = 300``; at Bullet's 50 they close through
-      them: docs/reproduction.md, "Why the faithful jaw trials fail").
+      them: docs/reproduction.md, "Why the faithful jaw trials fail");
+    * something between the fingers as their analytic check asks it: a 1 cm cube in the middle
+      of the fingers must meet an object (``collision.closing_check = "mid_cube"``; ours asks
+      for ``min_points_between_fingers`` target samples anywhere between the pads).
 
     Kept: the paper's own statements (mu drawn in [0, 1], 1-20 objects) and our cup limits and
     time step (docs/reproduction.md lists why)."""
     cfg = copy.deepcopy(cfg)
     cfg.scene.mass_model = "authors"
     cfg.scene.authors_density = 100.0
+    cfg.collision.closing_check = "mid_cube"
     d = cfg.dynamics
     d.jaw_trial = "floor_drop"
     d.jaw_mass_scale = float(jaw_density) / cfg.scene.authors_density

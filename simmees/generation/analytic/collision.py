@@ -225,11 +225,14 @@ def closing_region_counts(
     target_ids: np.ndarray,
     widths: np.ndarray | float | None = None,
     depths: np.ndarray | float | None = None,
+    cube: float | None = None,
 ) -> np.ndarray:
     """(N,) int64 number of the target's surface samples inside each pose's closing region.
 
     The closing region of pose i (origin o, axes x, y, z) is the box |(p−o)·x − c_i| ≤
-    pad_length/2, |(p−o)·y| ≤ w_i/2, |(p−o)·z| ≤ pad_height/2, with c_i = d_i − pad_length/2.
+    pad_length/2, |(p−o)·y| ≤ w_i/2, |(p−o)·z| ≤ pad_height/2, with c_i = d_i − pad_length/2;
+    with ``cube`` (an edge, m) it is the cube of that edge centred on the closing axis at
+    c_i = d_i − finger_depth/2 (the authors' middle box, :func:`check_closing_region`).
     Candidates that share an origin and a target (the rotations and standoffs of one surface
     point) share one ball query of the target's sample tree, whose radius covers all their
     boxes; the thin z slab of each distinct z axis is cut first, and only the samples in it
@@ -246,9 +249,14 @@ def closing_region_counts(
     rows = np.flatnonzero((tid >= 1) & (tid <= geometry.num_instances))
     if not len(rows):
         return counts
-    hx, hz = s.pad_length / 2, s.pad_height / 2
-    hy = w / 2
-    cx = d - s.pad_length / 2  # box centre along the grasp x axis
+    if cube is None:
+        hx, hz = s.pad_length / 2, s.pad_height / 2
+        hy = w / 2
+        cx = d - s.pad_length / 2  # box centre along the grasp x axis
+    else:
+        hx = hz = float(cube) / 2
+        hy = np.full(n, hx)
+        cx = d - s.finger_depth / 2
     reach = np.abs(cx) + np.sqrt(hx**2 + hy**2 + hz**2) + 1e-9  # origin -> farthest corner
     origin = P[:, :3, 3]
     key = np.column_stack([origin[rows], tid[rows].astype(np.float64)])
@@ -291,14 +299,35 @@ def check_closing_region(
     widths: np.ndarray | float | None = None,
     depths: np.ndarray | float | None = None,
     min_points: int = 10,
+    mode: str = "pads",
+    cube_size: float = 0.01,
 ) -> np.ndarray:
-    """(N,) bool: the target occupies the closing region (≥ ``min_points`` surface samples).
+    """(N,) bool: something is between the fingers.
 
-    The closing region is ``EndEffector.closing_region(width, depth)``; the samples are the
-    twin's :meth:`SceneGeometry.surface_points` (~``sample_spacing`` apart).
+    ``mode="pads"``: the target occupies the closing region (≥ ``min_points`` surface
+    samples), the box ``EndEffector.closing_region(width, depth)`` the pads sweep; the samples
+    are the twin's :meth:`SceneGeometry.surface_points` (~``sample_spacing`` apart).
+    ``mode="mid_cube"``: the authors' released code (its "box_middle": a 1 cm cube in the
+    middle of the Fetch's fingers that a PhysX overlap query must find occupied): a cube of
+    edge ``cube_size`` on the closing axis, half the finger depth behind the fingertips, meets
+    an object — a target surface sample inside it, or its centre inside an object (a cube deep
+    inside a thick target holds no surface sample).
     """
-    counts = closing_region_counts(geometry, end_effector, poses, target_ids, widths, depths)
-    return counts >= int(min_points)
+    if mode == "pads":
+        counts = closing_region_counts(geometry, end_effector, poses, target_ids, widths, depths)
+        return counts >= int(min_points)
+    if mode != "mid_cube":
+        raise ValueError(f"unknown closing check {mode!r}; valid: pads, mid_cube")
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+    counts = closing_region_counts(geometry, end_effector, P, target_ids, widths, depths,
+                                   cube=cube_size)
+    ok = counts >= 1
+    if not ok.all():
+        _, d = _widths_depths(end_effector, len(P), widths, depths)
+        rest = np.flatnonzero(~ok)
+        behind = d[rest] - end_effector.spec.finger_depth / 2
+        ok[rest] = geometry.contains(P[rest, :3, 3] + P[rest, :3, 0] * behind[:, None])
+    return ok
 
 
 def check_suction_approach(

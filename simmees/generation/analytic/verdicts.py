@@ -141,7 +141,8 @@ def _verdicts_chunk(
     stages["collision"] = _i8(timed("collision", lambda: check_gripper_collision(
         *args, tolerance=col.tolerance)))
     stages["closing_region"] = _i8(timed("closing_region", lambda: check_closing_region(
-        geometry, ee, poses, targets, widths, depths, col.min_points_between_fingers)))
+        geometry, ee, poses, targets, widths, depths, col.min_points_between_fingers,
+        col.closing_check, col.mid_cube_size)))
     if ablations:
         stages[ablation] = _i8(timed(ablation, lambda: check_gripper_collision(
             *args, primitive=True, tolerance=col.tolerance)))
