@@ -230,6 +230,33 @@ def test_second_run_refused_then_ctrl_c_is_one_line(tiny_dataset, tmp_path, caps
     assert "Traceback" not in stderr
     assert "pybullet build time" not in stderr + stdout  # pybullet's C prints are silenced
     assert "EGL device" not in stderr + stdout
+
+
+def test_ctrl_c_that_only_the_workers_see_is_still_an_interrupt(tiny_dataset, tmp_path):
+    """Regression (a CI run): Ctrl-C reaches the whole process group, the pool workers exit on
+    it at once, and the pool can report them dead (``BrokenProcessPool`` on the scenes in
+    flight) before the driver's own ``KeyboardInterrupt`` arrives — the run then ended with
+    those scenes "failed" and exit 1. Here the driver ignores SIGINT altogether, the worst case
+    of that race: the run must still end as interrupted (130), with nothing marked failed."""
+    out = tmp_path / "run"
+    args = _tiny_args(tiny_dataset, out)
+    args[args.index("--workers") + 1] = "2"
+    proc = subprocess.Popen([sys.executable, "-m", "simmees", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env(), cwd=tmp_path,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    first = out / "scenes" / scene_filename(0)
+    deadline = time.time() + 180
+    while not first.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    try:
+        assert first.exists(), "the first scene never appeared"
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "failed" not in stderr
+    assert stderr.strip().splitlines()[-1] == "simmees generate: interrupted; rerun to resume"
     assert not (out / ".manifest.json.lock").exists()
     assert not list((out / "scenes").glob("*.tmp*"))
 

@@ -123,9 +123,16 @@ def run_on_pool(todo: Sequence[int], init_args: tuple, scene_dir: str, finished:
         pool = stack.enter_context(cf.ProcessPoolExecutor(
             workers, mp_context=ctx, initializer=worker.init_pool_worker, initargs=init_args))
         futures = {pool.submit(worker.run_scene_job, s, scene_dir): s for s in todo}
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        broken_by_ctrl_c: bool | None = None  # asked once: every scene in flight reports it
         try:
             for fut in cf.as_completed(futures):
                 exc = fut.exception()
+                if isinstance(exc, cf.process.BrokenProcessPool):
+                    if broken_by_ctrl_c is None:
+                        broken_by_ctrl_c = _ctrl_c_ended(procs)
+                    if broken_by_ctrl_c:
+                        raise KeyboardInterrupt
                 if exc is not None:
                     check_disk_full(exc, futures[fut], scene_dir)
                 finished(futures[fut], None if exc else fut.result(),
@@ -139,6 +146,16 @@ def run_on_pool(todo: Sequence[int], init_args: tuple, scene_dir: str, finished:
         except BaseException:  # a full disk: the scenes in flight end (and fail) on their own
             pool.shutdown(wait=False, cancel_futures=True)
             raise
+
+
+def _ctrl_c_ended(procs: Sequence[Any]) -> bool:
+    """Whether a pool worker exited on Ctrl-C (:func:`worker.init_pool_worker` exits with 130):
+    the terminal sends it to the whole process group, and the pool can report the dead worker
+    (``BrokenProcessPool`` on the scenes in flight) before the driver's own ``KeyboardInterrupt``
+    arrives — those scenes were interrupted, not failed."""
+    for proc in procs:
+        proc.join(timeout=1.0)
+    return any(proc.exitcode == 130 for proc in procs)
 
 
 def _stop_workers(pool: cf.ProcessPoolExecutor, scene_dir: str, ids: Sequence[int]) -> None:
