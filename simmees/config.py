@@ -673,9 +673,9 @@ def config_from_manifest(data: dict[str, Any]) -> Config:
     """The :class:`Config` a dataset was made with, from its manifest's ``config`` table.
 
     Unlike :func:`config_from_dict` (user files: a missing key takes today's default), a
-    candidate or dynamics setting missing from a manifest was written by a version before the
-    setting existed, so it takes the value that reproduces that version's data (:data:`_LATER`):
-    the judge re-simulates an older dataset as it was made."""
+    candidate, collision or dynamics setting missing from a manifest was written by a version
+    before the setting existed, so it takes the value that reproduces that version's data
+    (:data:`_LATER`): the judge re-simulates an older dataset as it was made."""
     data = copy.deepcopy(data)
     for section, later in _LATER.items():
         table = data.get(section)
