@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -202,21 +203,42 @@ def _tiny_args(tiny_dataset: Path, out: Path, scenes: int = 3) -> list[str]:
             str(out), "--scenes", str(scenes), "--workers", "1"]
 
 
-def test_second_run_refused_then_ctrl_c_is_one_line(tiny_dataset, tmp_path, capsys):
-    """Ctrl-C as a terminal sends it (to the process group: the driver and its pool)."""
-    out = tmp_path / "run"
+def _start_two_worker_run(tiny_dataset: Path, out: Path, **popen: Any) -> subprocess.Popen:
+    """``simmees generate`` with 2 workers in its own process group (so Ctrl-C can be sent as a
+    terminal sends it: to the driver and its pool), returned once its first scene file exists."""
     args = _tiny_args(tiny_dataset, out)
     args[args.index("--workers") + 1] = "2"
     proc = subprocess.Popen([sys.executable, "-m", "simmees", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=_env(), cwd=tmp_path,
-                            start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, env=_env(), cwd=out.parent,
+                            start_new_session=True, **popen)
     first = out / "scenes" / scene_filename(0)
     deadline = time.time() + 180
     while not first.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
+    if not first.exists():
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+        pytest.fail(f"the first scene never appeared:\n{stderr}")
+    return proc
+
+
+def _assert_interrupted(proc: subprocess.Popen, stderr: str, out: Path) -> None:
+    """The run ended as Ctrl-C should end it: 130, one line saying so, its lock released and
+    the temp files of the scenes in flight removed."""
+    assert proc.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1] == "simmees generate: interrupted; rerun to resume"
+    assert not (out / ".manifest.json.lock").exists()
+    assert not list((out / "scenes").glob("*.tmp*"))
+
+
+def test_second_run_refused_then_ctrl_c_is_one_line(tiny_dataset, tmp_path, capsys):
+    """Ctrl-C as a terminal sends it (to the process group: the driver and its pool)."""
+    out = tmp_path / "run"
+    proc = _start_two_worker_run(tiny_dataset, out)
     try:
-        assert first.exists(), "the first scene never appeared"
         assert (out / ".manifest.json.lock").exists()
+        args = _tiny_args(tiny_dataset, out)
+        args[args.index("--workers") + 1] = "2"
         assert main(args) == 2  # the same command again, while the first runs
         err = capsys.readouterr().err
         assert f"pid {proc.pid}" in err and "another simmees run" in err
@@ -225,8 +247,7 @@ def test_second_run_refused_then_ctrl_c_is_one_line(tiny_dataset, tmp_path, caps
         os.killpg(proc.pid, signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=120)
     assert time.perf_counter() - t < 30  # the scenes in flight were stopped, not awaited
-    assert proc.returncode == 130, stderr
-    assert stderr.strip().splitlines()[-1] == "simmees generate: interrupted; rerun to resume"
+    _assert_interrupted(proc, stderr, out)
     assert "Traceback" not in stderr
     assert "pybullet build time" not in stderr + stdout  # pybullet's C prints are silenced
     assert "EGL device" not in stderr + stdout
@@ -239,26 +260,12 @@ def test_ctrl_c_that_only_the_workers_see_is_still_an_interrupt(tiny_dataset, tm
     those scenes "failed" and exit 1. Here the driver ignores SIGINT altogether, the worst case
     of that race: the run must still end as interrupted (130), with nothing marked failed."""
     out = tmp_path / "run"
-    args = _tiny_args(tiny_dataset, out)
-    args[args.index("--workers") + 1] = "2"
-    proc = subprocess.Popen([sys.executable, "-m", "simmees", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=_env(), cwd=tmp_path,
-                            start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    first = out / "scenes" / scene_filename(0)
-    deadline = time.time() + 180
-    while not first.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    try:
-        assert first.exists(), "the first scene never appeared"
-    finally:
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    proc = _start_two_worker_run(
+        tiny_dataset, out, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    _assert_interrupted(proc, stderr, out)
     assert "failed" not in stderr
-    assert stderr.strip().splitlines()[-1] == "simmees generate: interrupted; rerun to resume"
-    assert not (out / ".manifest.json.lock").exists()
-    assert not list((out / "scenes").glob("*.tmp*"))
 
 
 def test_run_lock_takes_over_dead_runs_and_is_per_manifest(tmp_path):

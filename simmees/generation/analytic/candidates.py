@@ -263,15 +263,15 @@ def grasp_candidates(
     """
     if end_effector.is_suction:
         raise ValueError(f"{end_effector.name} is a suction cup; use suction_candidates")
-    m, nr, ns = len(surface), int(rotations), int(standoffs)
-    if int(symmetry) < 1:
+    m, nr, ns, symmetry = len(surface), int(rotations), int(standoffs), int(symmetry)
+    if symmetry < 1:
         raise ValueError(f"symmetry must be >= 1, got {symmetry}")
-    period = 2 * np.pi / int(symmetry)
+    period = 2 * np.pi / symmetry
     d = end_effector.spec.finger_depth
     ang = (np.arange(nr)[None, :] + rng.random((m, 1))) * (period / nr)  # (m, nr)
     std = (np.arange(ns)[None, :] + rng.random((m, ns))) * (d / ns)  # (m, ns)
     if symmetry > 1:  # drawn after the standoffs: symmetry 1 keeps the earlier draws
-        ang = ang + period * rng.integers(0, int(symmetry), size=(m, nr))
+        ang = ang + period * rng.integers(0, symmetry, size=(m, nr))
     x = -surface.frames[:, :, 0]
     v2 = surface.frames[:, :, 1]
     w = np.cross(x, v2)
