@@ -178,8 +178,13 @@ class CandidateConfig:
     #: the full turn, as versions before it did: with an even count, rotations k and
     #: k + count / 2 are then one grasp twice (the same verdicts, measured)
     grasp_rotation_symmetry: int = 2
-    #: standoffs uniform in [0, finger depth]
+    #: standoffs per rotation, stratified-uniform in ``grasp_standoff_range``
     grasp_standoffs: int = 4
+    #: the standoffs' range as fractions of the gripper's finger depth: (0, 1) = [0, d], the
+    #: paper's "uniformly ... from 0 to d"; the authors' code samples 1-7 cm for the Fetch's
+    #: 6 cm fingers, (1/6, 7/6) (``simmees ablation --authors-standoffs``). Above 1 the palm reaches
+    #: past the sampled point, which only a rim or an edge lets through the collision check
+    grasp_standoff_range: tuple[float, float] = (0.0, 1.0)
 
 
 @dataclass
@@ -214,6 +219,11 @@ class SealConfig:
     ray_start_offset: float = 0.05
     #: approach path checked for collisions this far back along the normal
     approach_clearance: float = 0.10
+    #: the cup's approach check: "swept" (the cup and its shaft swept ``approach_clearance``
+    #: back along the normal must touch nothing) or "ring_rays" (the authors' code:
+    #: ``vertices_per_ring`` rays along the normal from the lip ring, ``approach_clearance``
+    #: long, must hit nothing; the shaft and the wider bellows are not checked)
+    approach_check: str = "swept"
 
 
 @dataclass
@@ -414,12 +424,13 @@ RULES: dict[str, str] = {
     "candidates.suction_points_per_object": "int>=0",
     "candidates.grasp_points_per_object": "int>=0", "candidates.darboux_radius": ">0",
     "candidates.grasp_rotations": "int>=1", "candidates.grasp_standoffs": "int>=1",
-    "candidates.grasp_rotation_symmetry": "int>=1",
+    "candidates.grasp_rotation_symmetry": "int>=1", "candidates.grasp_standoff_range": "range>=0",
     "collision.min_points_between_fingers": "int>=0", "collision.tolerance": ">=0",
     "collision.closing_check": "enum:pads|mid_cube", "collision.mid_cube_size": ">0",
     "seal.rings": "int>=1", "seal.vertices_per_ring": "int>=3", "seal.max_spring_strain": ">0",
     "seal.dexnet_vertices": "int>=3", "seal.dexnet_apex_height_ratio": ">0",
     "seal.ray_start_offset": ">0", "seal.approach_clearance": ">=0",
+    "seal.approach_check": "enum:swept|ring_rays",
     "dynamics.time_step": ">0", "dynamics.solver_iterations": "int>=1",
     "dynamics.pregrasp_distance": ">=0", "dynamics.lift_height": ">0", "dynamics.shake": "bool",
     "dynamics.min_lift": ">=0", "dynamics.mode": "enum:clutter|single",
@@ -761,12 +772,14 @@ _LATER_DYNAMICS = {"jaw_trial": "lift", "floor_drop_distance": 0.20, "floor_drop
                    "jaw_light_mass": 0.25, "jaw_light_iterations": 0}
 #: CandidateConfig fields added after datasets were hashed, with the value that reproduces the
 #: candidates of the versions before them
-_LATER_CANDIDATES = {"grasp_rotation_symmetry": 1}
+_LATER_CANDIDATES = {"grasp_rotation_symmetry": 1, "grasp_standoff_range": [0.0, 1.0]}
 #: CollisionConfig fields added after datasets were hashed (at these values: the check before)
 _LATER_COLLISION = {"closing_check": "pads", "mid_cube_size": 0.01}
+#: SealConfig fields added after datasets were hashed (at this value: the check before)
+_LATER_SEAL = {"approach_check": "swept"}
 #: config section -> its later fields (:func:`config_hash`, :func:`config_from_manifest`)
 _LATER = {"candidates": _LATER_CANDIDATES, "collision": _LATER_COLLISION,
-          "dynamics": _LATER_DYNAMICS}
+          "seal": _LATER_SEAL, "dynamics": _LATER_DYNAMICS}
 
 
 def config_hash(cfg: Config) -> str:

@@ -66,9 +66,12 @@ def test_ablation_command_end_to_end(tmp_path, capsys):
     out = tmp_path / "study"
     doc = tmp_path / "reproduction.md"
     assert main(["-q", "ablation", "--out", str(out), "--scenes", "2", "--config", str(cfg),
-                 "--sample", "2", "--workers", "1", "--doc", str(doc)]) == 0
+                 "--sample", "2", "--workers", "1", "--doc", str(doc),
+                 "--authors-standoffs"]) == 0
     text = capsys.readouterr().out
     assert "Table II" in text and "Sim-Grasp-Simplified-Gripper" in text
+    # the authors' Fetch standoffs: fingertips 1-7 cm past the point, named in the report
+    assert "--authors-standoffs" in text and "Fetch standoffs 1–7 cm" in text
     rep = json.loads((out / "ablation.json").read_text())
     assert [r["method"] for r in rep["rows"]] == list(PAPER_TABLE_II)
     assert rep["rows"][2]["paper"][:3] == [58.05, 14.11, 88.73]  # quoted, not measured
@@ -80,6 +83,11 @@ def test_ablation_command_end_to_end(tmp_path, capsys):
     assert doc.read_text().count("### Table II") == 1
     assert rep["config"]["end_effectors"] == ["fetch", "suction_15mm"]
     assert rep["config"]["ablations"] is True
+    assert rep["config"]["candidates"]["grasp_standoff_range"] == pytest.approx([1 / 6, 7 / 6])
+    depths = np.concatenate([read_scene(p, frames=False).end_effectors["fetch"]
+                             .candidates["depths"] for p in sorted((out / "data" / "scenes")
+                                                                   .glob("*.h5"))])
+    assert depths.min() >= 0.01 - 1e-12 and depths.max() <= 0.07 + 1e-12
 
 
 def test_default_config_is_the_papers_pair(tmp_path):

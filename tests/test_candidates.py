@@ -165,3 +165,26 @@ def test_no_two_rotations_of_a_point_are_the_same_jaw_grasp():
     np.testing.assert_allclose(c.depths, old.depths)
     with pytest.raises(ValueError, match="symmetry must be >= 1"):
         grasp_candidates(surf, ee, rotations=4, standoffs=1, rng=rng, symmetry=0)
+
+
+def test_standoff_range_scales_the_standoffs_and_keeps_the_draws():
+    """``standoff_range`` (fractions of the finger depth): (0, 1) is [0, d] as before; the
+    authors' 1-7 cm for the Fetch's 6 cm fingers is (1/6, 7/6); same draws either way."""
+    p, n = sphere_cloud()
+    surf = sample_surface_points(p, n, np.full(len(p), 1), 20, 0.015, np.random.default_rng(0))
+    ee = get_end_effector("fetch")
+    d = ee.spec.finger_depth
+    base = grasp_candidates(surf, ee, rotations=4, standoffs=3, rng=np.random.default_rng(2))
+    same = grasp_candidates(surf, ee, rotations=4, standoffs=3, rng=np.random.default_rng(2),
+                            standoff_range=(0.0, 1.0))
+    np.testing.assert_array_equal(base.depths, same.depths)
+    lo, hi = 0.01 / d, 0.07 / d
+    far = grasp_candidates(surf, ee, rotations=4, standoffs=3, rng=np.random.default_rng(2),
+                           standoff_range=(lo, hi))
+    assert far.depths.min() >= 0.01 and far.depths.max() <= 0.07
+    assert far.depths.max() > d  # past the finger depth: the palm reaches beyond the point
+    np.testing.assert_allclose(far.depths, 0.01 + base.depths * (hi - lo))
+    np.testing.assert_array_equal(far.angles, base.angles)
+    with pytest.raises(ValueError, match="standoff_range"):
+        grasp_candidates(surf, ee, rotations=4, standoffs=1, rng=np.random.default_rng(2),
+                         standoff_range=(0.5, 0.2))

@@ -12,6 +12,7 @@ from simmees.generation.analytic.collision import (
     check_closing_region,
     check_gripper_collision,
     check_suction_approach,
+    check_suction_approach_rays,
     closing_region_counts,
 )
 from simmees.generation.analytic.geometry import SceneGeometry
@@ -127,6 +128,31 @@ def test_suction_approach():
     ok = check_suction_approach(g, CUP, pts, up, clearance=0.10)
     assert ok.tolist() == [True, False, False, True]
     assert check_suction_approach(g, CUP, pts[1:2], up[1:2], clearance=0.02)[0]
+
+
+def test_suction_approach_rays_look_along_the_lip_only():
+    """The authors' check (faithful configuration): rays along the normal from the lip ring.
+    A roof within the clearance stops both checks; a thin pole inside the lip, clear of every
+    ray, stops only the swept cup and shaft; so does a roof beyond the rays' clearance that
+    the 12 cm shaft would still meet; nothing above stops neither."""
+    r = CUP.spec.cup_radius
+    plates = [block((0.1, 0.1, 0.03), (x, 0, 0.015)) for x in (0.0, 0.3, 0.6, 0.9)]
+    roof = block((0.1, 0.1, 0.01), (0.0, 0, 0.09))           # 6 cm above the contact
+    pole = block((0.003, 0.003, 0.06), (0.3 + 0.4 * r, 0, 0.06))  # inside the lip ring
+    far_roof = block((0.1, 0.1, 0.01), (0.6, 0, 0.20))        # 17 cm above: past the rays
+    g = SceneGeometry.from_meshes([*plates, roof, pole, far_roof])
+    pts = np.array([[0.0, 0, 0.03], [0.3, 0, 0.03], [0.6, 0, 0.03], [0.9, 0, 0.03]])
+    up = np.repeat([[0.0, 0.0, 1.0]], 4, axis=0)
+    rays = check_suction_approach_rays(g, CUP, pts, up, clearance=0.10)
+    swept = check_suction_approach(g, CUP, pts, up, clearance=0.10)
+    assert rays.tolist() == [False, True, True, True]
+    assert swept.tolist() == [False, False, False, True]
+    # a longer clearance reaches the far roof; normals are normalised
+    assert not check_suction_approach_rays(g, CUP, pts[2:3], up[2:3], clearance=0.2)[0]
+    assert check_suction_approach_rays(g, CUP, pts[3:], 5 * up[3:], clearance=0.2)[0]
+    assert check_suction_approach_rays(g, CUP, pts[:0], up[:0]).shape == (0,)
+    with pytest.raises(ValueError, match="parallel jaw"):
+        check_suction_approach_rays(g, FETCH, pts, up)
 
 
 def test_analyze_scene_keeps_every_stage():

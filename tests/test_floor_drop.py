@@ -16,7 +16,12 @@ from simmees.config import Config, DynamicsConfig, config_hash
 from simmees.generation.dynamics.floor_drop import ground_height, run_floor_drop
 from simmees.generation.dynamics.trials import REASONS, simulate_grasps
 from simmees.generation.scene import Scene, SceneInstance
-from simmees.studies.ablation import ablation_config, failure_breakdown, faithful_config
+from simmees.studies.ablation import (
+    ablation_config,
+    authors_standoffs,
+    failure_breakdown,
+    faithful_config,
+)
 
 BOX = (0.05, 0.05, 0.10)
 LIB = ObjectLibrary.from_meshes([trimesh.creation.box(BOX)], names=["box"])
@@ -130,6 +135,15 @@ def test_faithful_config_and_default_hash():
     # their analytic check's middle box, where ours counts samples between the pads
     assert cfg.collision.closing_check == "mid_cube"
     assert ablation_config().collision.closing_check == "pads"
+    # the paper's standoffs stay ("from 0 to d"); authors_standoffs gives their code's 1-7 cm
+    assert cfg.candidates.grasp_standoff_range == (0.0, 1.0)
+    fd = get_end_effector("fetch").spec.finger_depth
+    lo, hi = authors_standoffs(cfg).candidates.grasp_standoff_range
+    assert (lo * fd, hi * fd) == pytest.approx((0.01, 0.07))
+    assert cfg.candidates.grasp_standoff_range == (0.0, 1.0)  # a copy: cfg is unchanged
+    # their cup approach check: rays from the lip ring (ours sweeps the cup and its shaft)
+    assert cfg.seal.approach_check == "ring_rays"
+    assert ablation_config().seal.approach_check == "swept"
     base = ablation_config()
     # PhysX's contacts where their code sets nothing; enough solver iterations for light targets
     assert (d.jaw_friction_combine, d.finger_friction, d.jaw_solver_iterations) == \
@@ -158,9 +172,11 @@ def test_faithful_config_and_default_hash():
               "fast_residual_threshold", "fast_contact_processing", "jaw_solver_iterations",
               "jaw_friction_combine", "finger_friction", "jaw_light_mass", "jaw_light_iterations"):
         data["dynamics"].pop(k)
-    data["candidates"].pop("grasp_rotation_symmetry")
+    for k in ("grasp_rotation_symmetry", "grasp_standoff_range"):
+        data["candidates"].pop(k)
     for k in ("closing_check", "mid_cube_size"):
         data["collision"].pop(k)
+    data["seal"].pop("approach_check")
     old = hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())
     # the light-target iterations and the half-turn rotations (both on by default) change the
     # jaw labels and so the hash; off, the hash is the one from before all of these fields

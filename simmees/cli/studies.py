@@ -31,11 +31,13 @@ def cmd_ablation(args: argparse.Namespace) -> int:
         f" --config {args.config}" if args.config else "") + (
         f" --sample {args.sample}" if args.sample != 30 else "") + (
         " --faithful" if args.faithful else "") + (
+        " --authors-standoffs" if args.authors_standoffs else "") + (
         f" --generation-seed {args.generation_seed}" if args.generation_seed is not None else "")
     rep = run_ablation(args.out, scenes=args.scenes, cfg=base, workers=args.workers,
                        sample=args.sample, seed=args.seed, progress=not args.quiet,
                        command=command, faithful=args.faithful,
-                       generation_seed=args.generation_seed)
+                       generation_seed=args.generation_seed,
+                       their_standoffs=args.authors_standoffs)
     text = render_markdown(rep)
     print(text)
     if args.doc:
@@ -85,7 +87,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="the paper-faithful configuration: the authors' density (the jaws: "
                    "600 kg/m³, not their 50), floor-drop grasp trial, no shake, their lift "
                    "criteria, PhysX's finger friction, 300 solver iterations in the jaw "
-                   "trials, their middle-box check between the fingers (docs/reproduction.md)")
+                   "trials, their middle-box check between the fingers, their ring of rays "
+                   "for the cup's approach (docs/reproduction.md)")
+    p.add_argument("--authors-standoffs", action="store_true",
+                   help="the Fetch's standoffs of the authors' code (fingertips 1-7 cm past "
+                   "the point) instead of the paper's 0 to the 6 cm finger depth")
     p.add_argument("--generation-seed", type=int, default=None,
                    help="seed of the generated scenes (default the config's, 0)")
     p.add_argument("--doc", help="also splice the result into this markdown file "

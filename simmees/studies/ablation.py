@@ -33,6 +33,7 @@ import h5py
 import numpy as np
 
 from simmees import stages
+from simmees.assets.end_effectors import get_end_effector
 from simmees.assets.library import load_library
 from simmees.config import Config, config_from_manifest, get_preset
 from simmees.datasets.format import read_scene, scene_filename
@@ -42,7 +43,8 @@ from simmees.datasets.stats import DatasetStats, StageRow, collect_stats
 log = logging.getLogger(__name__)
 
 __all__ = ["PAPER_TABLE_II", "FAITHFUL_JAW_DENSITY", "FAITHFUL_JAW_ITERATIONS",
-           "PHYSX_DEFAULT_FRICTION", "ablation_config", "faithful_config",
+           "AUTHORS_STANDOFFS", "PHYSX_DEFAULT_FRICTION", "ablation_config", "faithful_config",
+           "authors_standoffs",
            "failure_breakdown", "trial_outcomes", "jaw_start_overlap", "target_contacts",
            "variant_labels", "check_findings", "splice_doc",
            "false_positive_study", "run_ablation", "render_markdown", "AblationReport"]
@@ -102,6 +104,11 @@ FAITHFUL_JAW_DENSITY = 600.0
 #: constraint-solver iterations of the faithful jaw trials (Bullet's 50 let the fingers close
 #: through targets of a few tens of grams; docs/reproduction.md)
 FAITHFUL_JAW_ITERATIONS = 300
+#: how far past the sampled point the fingertips reach in the authors' code (m; "7 standoffs
+#: (1-7 cm)", ``reference.md``). Not part of :func:`faithful_config`: the paper says "from 0 to
+#: d" (6 cm for the Fetch), and where the paper speaks its statement stays;
+#: :func:`authors_standoffs` gives their range for a measurement
+AUTHORS_STANDOFFS = (0.01, 0.07)
 #: the static and dynamic mu of PhysX's default material (what Isaac Sim gives a body without a
 #: physics material: the authors' code sets none)
 PHYSX_DEFAULT_FRICTION = 0.5
@@ -132,14 +139,19 @@ def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> C
       them: docs/reproduction.md, "Why the faithful jaw trials fail");
     * something between the fingers as their analytic check asks it: a 1 cm cube in the middle
       of the fingers must meet an object (``collision.closing_check = "mid_cube"``; ours asks
-      for ``min_points_between_fingers`` target samples anywhere between the pads).
+      for ``min_points_between_fingers`` target samples anywhere between the pads);
+    * their cup approach check, the paper's "casting rays along the x-axis from each vertex":
+      rays along the normal from the lip ring must hit nothing (``seal.approach_check =
+      "ring_rays"``; ours sweeps the cup and its shaft).
 
-    Kept: the paper's own statements (mu drawn in [0, 1], 1-20 objects) and our cup limits and
-    time step (docs/reproduction.md lists why)."""
+    Kept: the paper's own statements (mu drawn in [0, 1], 1-20 objects, standoffs "from 0 to
+    d": their code's 1-7 cm, :data:`AUTHORS_STANDOFFS`, is measured in docs/reproduction.md,
+    not applied) and our cup limits and time step (docs/reproduction.md lists why)."""
     cfg = copy.deepcopy(cfg)
     cfg.scene.mass_model = "authors"
     cfg.scene.authors_density = 100.0
     cfg.collision.closing_check = "mid_cube"
+    cfg.seal.approach_check = "ring_rays"
     d = cfg.dynamics
     d.jaw_trial = "floor_drop"
     d.jaw_mass_scale = float(jaw_density) / cfg.scene.authors_density
@@ -150,6 +162,25 @@ def faithful_config(cfg: Config, jaw_density: float = FAITHFUL_JAW_DENSITY) -> C
     d.jaw_solver_iterations = FAITHFUL_JAW_ITERATIONS
     d.jaw_friction_combine, d.finger_friction = "average", PHYSX_DEFAULT_FRICTION
     return cfg
+
+
+def authors_standoffs(cfg: Config, end_effector: str = "fetch") -> Config:
+    """``cfg`` (a copy) with the authors' code's standoffs (:data:`AUTHORS_STANDOFFS`: the
+    fingertips 1-7 cm past the sampled point) as fractions of ``end_effector``'s finger
+    depth (``candidates.grasp_standoff_range``)."""
+    cfg = copy.deepcopy(cfg)
+    finger = get_end_effector(end_effector).spec.finger_depth
+    cfg.candidates.grasp_standoff_range = tuple(v / finger for v in AUTHORS_STANDOFFS)
+    return cfg
+
+
+def _standoff_note(cfg: dict[str, Any]) -> str:
+    """", standoffs a-b cm" for a report whose Fetch standoffs are not the paper's [0, d]."""
+    lo, hi = cfg.get("candidates", {}).get("grasp_standoff_range", (0.0, 1.0))
+    if (lo, hi) == (0.0, 1.0):
+        return ""
+    d = get_end_effector("fetch").spec.finger_depth
+    return f", Fetch standoffs {100 * lo * d:g}–{100 * hi * d:g} cm (the authors' code)"
 
 
 def _bin_label(k: int, edges: tuple[float, ...], unit: str = "") -> str:
@@ -537,9 +568,12 @@ def _table_rows(stats: DatasetStats) -> list[dict[str, Any]]:
 def run_ablation(out: str | Path, scenes: int = 20, cfg: Config | None = None,
                  workers: int | None = None, sample: int = 30, seed: int = 0,
                  progress: bool = True, command: str = "", faithful: bool = False,
-                 generation_seed: int | None = None) -> AblationReport:
+                 generation_seed: int | None = None,
+                 their_standoffs: bool = False) -> AblationReport:
     """The whole study (module docstring); ``cfg`` overrides :func:`ablation_config`'s base;
-    ``faithful``: :func:`faithful_config` on top; ``generation_seed``: the scenes' seed."""
+    ``faithful``: :func:`faithful_config` on top; ``generation_seed``: the scenes' seed;
+    ``their_standoffs``: the Fetch's standoffs of the authors' code
+    (:func:`authors_standoffs`)."""
     from simmees.config import config_to_dict
     from simmees.generation.run.driver import generate
 
@@ -548,6 +582,8 @@ def run_ablation(out: str | Path, scenes: int = 20, cfg: Config | None = None,
     cfg = ablation_config(cfg, scenes)
     if faithful:
         cfg = faithful_config(cfg)
+    if their_standoffs:
+        cfg = authors_standoffs(cfg)
     if generation_seed is not None:
         cfg.seed = int(generation_seed)
     t0 = time.perf_counter()
@@ -601,7 +637,8 @@ def render_markdown(report: AblationReport) -> str:
         f"{report.frames} frames, objects per level L1/L2/L3 "
         f"{report.levels.get(1, 0)}/{report.levels.get(2, 0)}/{report.levels.get(3, 0)}, "
         f"{cfg['scene']['min_objects']}–{cfg['scene']['max_objects']} objects per scene, "
-        f"seed {cfg['seed']}{', paper-faithful configuration' if report.faithful else ''}; "
+        f"seed {cfg['seed']}{', paper-faithful configuration' if report.faithful else ''}"
+        f"{_standoff_note(cfg)}; "
         f"{report.seconds['generate']:.0f} s of scene compute, full-fidelity "
         f"reruns {report.seconds['full_fidelity_trials']:.0f} s wall (2 shared CPU cores).",
         "",

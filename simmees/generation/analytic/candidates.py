@@ -248,12 +248,14 @@ def grasp_candidates(
     standoffs: int,
     rng: np.random.Generator,
     symmetry: int = 2,
+    standoff_range: tuple[float, float] = (0.0, 1.0),
 ) -> GraspCandidates:
     """Parallel-jaw candidates: ``rotations`` × ``standoffs`` per surface point.
 
     Rotations about the approach are evenly spaced over one symmetry period [0, 2π /
     ``symmetry``) with one random offset per point, and each gets a random whole number of
-    periods on top; standoffs stratified-uniform in [0, finger_depth]. So each angle and
+    periods on top; standoffs stratified-uniform in ``standoff_range`` × finger_depth
+    ((0, 1): [0, finger_depth], the paper's; the same draws for any range). So each angle and
     standoff is marginally uniform (angles in [0, 2π)) while a point's grasps cover the
     distinct ones evenly: with ``symmetry`` 2 (jaws that look the same after a half turn, as
     every built-in one does) no two rotations of a point are the same grasp. ``symmetry`` 1
@@ -266,10 +268,13 @@ def grasp_candidates(
     m, nr, ns, symmetry = len(surface), int(rotations), int(standoffs), int(symmetry)
     if symmetry < 1:
         raise ValueError(f"symmetry must be >= 1, got {symmetry}")
+    lo, hi = (float(v) for v in standoff_range)
+    if not 0.0 <= lo <= hi:
+        raise ValueError(f"standoff_range must be 0 <= low <= high, got {standoff_range}")
     period = 2 * np.pi / symmetry
     d = end_effector.spec.finger_depth
     ang = (np.arange(nr)[None, :] + rng.random((m, 1))) * (period / nr)  # (m, nr)
-    std = (np.arange(ns)[None, :] + rng.random((m, ns))) * (d / ns)  # (m, ns)
+    std = lo * d + (np.arange(ns)[None, :] + rng.random((m, ns))) * ((hi - lo) * d / ns)
     if symmetry > 1:  # drawn after the standoffs: symmetry 1 keeps the earlier draws
         ang = ang + period * rng.integers(0, symmetry, size=(m, nr))
     x = -surface.frames[:, :, 0]
@@ -327,4 +332,4 @@ def sample_candidates(
     surf = sample_surface_points(points, normals, instance_ids, config.grasp_points_per_object,
                                  config.darboux_radius, rng)
     return grasp_candidates(surf, end_effector, config.grasp_rotations, config.grasp_standoffs,
-                            rng, config.grasp_rotation_symmetry)
+                            rng, config.grasp_rotation_symmetry, config.grasp_standoff_range)

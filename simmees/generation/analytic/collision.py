@@ -18,7 +18,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from simmees.assets import gripper_meshes as gm
 from simmees.assets.end_effectors import EndEffector
-from simmees.generation.analytic.candidates import suction_poses
+from simmees.generation.analytic.candidates import suction_poses, tangent_basis
 from simmees.generation.analytic.geometry import SceneGeometry
 
 log = logging.getLogger(__name__)
@@ -32,6 +32,7 @@ __all__ = [
     "check_closing_region",
     "closing_region_counts",
     "check_suction_approach",
+    "check_suction_approach_rays",
 ]
 
 
@@ -350,3 +351,36 @@ def check_suction_approach(
     P = suction_poses(points, normals)
     cset = suction_approach_set(end_effector, clearance, margin, primitive, tolerance)
     return collision_free(geometry, cset, {"body": P[:, :3, :]})
+
+
+def check_suction_approach_rays(
+    geometry: SceneGeometry,
+    end_effector: EndEffector,
+    points: np.ndarray,
+    normals: np.ndarray,
+    clearance: float = 0.10,
+    margin: float = 0.002,
+    rays: int = 64,
+) -> np.ndarray:
+    """(N,) bool: the authors' approach check (``reference.md``): ``rays`` rays along the
+    outward normal from the cup's lip ring (its radius, in the contact plane, ``margin`` m
+    above it) hit nothing within ``clearance`` m. Unlike :func:`check_suction_approach` it
+    looks only along the lip's cylinder: the shaft and the wider bellows are not checked, and
+    something thinner than the gap between two rays passes.
+
+    ``points`` (N, 3) world m; ``normals`` (N, 3) outward (normalised here)."""
+    if not end_effector.is_suction:
+        raise ValueError(f"{end_effector.name} is a parallel jaw; use check_gripper_collision")
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if not len(p):
+        return np.zeros(0, bool)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    t1, t2 = tangent_basis(n)
+    a = np.linspace(0.0, 2 * np.pi, int(rays), endpoint=False)
+    r = end_effector.spec.cup_radius
+    ring = (np.cos(a)[None, :, None] * t1[:, None, :] + np.sin(a)[None, :, None] * t2[:, None, :])
+    origins = p[:, None, :] + r * ring + margin * n[:, None, :]
+    dirs = np.broadcast_to(n[:, None, :], origins.shape)
+    dist, _, _ = geometry.cast_rays_raw(origins.reshape(-1, 3), dirs.reshape(-1, 3))
+    return ~(dist.reshape(len(p), -1) <= clearance).any(axis=1)

@@ -31,6 +31,7 @@ from simmees.generation.analytic.collision import (
     check_closing_region,
     check_gripper_collision,
     check_suction_approach,
+    check_suction_approach_rays,
 )
 from simmees.generation.analytic.geometry import SceneGeometry
 from simmees.generation.analytic.seal import DexNetSeal, SpiderWebSeal
@@ -128,8 +129,13 @@ def _verdicts_chunk(
         return out
 
     if ee.is_suction:
-        stages["approach"] = _i8(timed("approach", lambda: check_suction_approach(
-            geometry, ee, points, normals, sc.approach_clearance, tolerance=col.tolerance)))
+        if sc.approach_check == "ring_rays":
+            stages["approach"] = _i8(timed("approach", lambda: check_suction_approach_rays(
+                geometry, ee, points, normals, sc.approach_clearance,
+                rays=sc.vertices_per_ring)))
+        else:
+            stages["approach"] = _i8(timed("approach", lambda: check_suction_approach(
+                geometry, ee, points, normals, sc.approach_clearance, tolerance=col.tolerance)))
         diag = timed("seal", lambda: SpiderWebSeal.from_config(ee, sc).diagnose(
             geometry, points, normals, targets))
         stages["seal"] = _i8(diag.ok)
@@ -209,7 +215,7 @@ def analyze_scene(
                 timings=timings)
         else:
             cand = grasp_candidates(s, ee, cc.grasp_rotations, cc.grasp_standoffs, rng,
-                                    cc.grasp_rotation_symmetry)
+                                    cc.grasp_rotation_symmetry, cc.grasp_standoff_range)
             if timings is not None:
                 timings(f"{ee.name}/candidates", time.perf_counter() - w, time.process_time() - c)
             verdicts = analytic_verdicts(
