@@ -175,12 +175,14 @@ def authors_standoffs(cfg: Config, end_effector: str = "fetch") -> Config:
 
 
 def _standoff_note(cfg: dict[str, Any]) -> str:
-    """", standoffs a-b cm" for a report whose Fetch standoffs are not the paper's [0, d]."""
+    """", Fetch standoffs a-b cm" (", ... (the authors' code)" for theirs) for a report whose
+    Fetch standoffs are not the paper's [0, d]; "" for the paper's."""
     lo, hi = cfg.get("candidates", {}).get("grasp_standoff_range", (0.0, 1.0))
     if (lo, hi) == (0.0, 1.0):
         return ""
     d = get_end_effector("fetch").spec.finger_depth
-    return f", Fetch standoffs {100 * lo * d:g}–{100 * hi * d:g} cm (the authors' code)"
+    source = " (the authors' code)" if np.allclose([lo * d, hi * d], AUTHORS_STANDOFFS) else ""
+    return f", Fetch standoffs {100 * lo * d:g}–{100 * hi * d:g} cm{source}"
 
 
 def _bin_label(k: int, edges: tuple[float, ...], unit: str = "") -> str:
