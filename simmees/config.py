@@ -566,10 +566,10 @@ def _demo() -> Config:
     # sized for `simmees demo` (all four end effectors, ablations on) to finish in a few
     # minutes on 2 cores: dynamics trials (~0.4 s each) dominate, so few candidates per object
     cfg = Config(num_scenes=4)
-    # 4-8 objects per pile: with fewer (1-6 gave 7 objects in the 4 scenes) the ablation rows
-    # (single-object dynamics, the primitive gripper) equalled the method's
-    cfg.scene.min_objects = 4
-    cfg.scene.max_objects = 8
+    # 6-10 objects per pile: with fewer the ablation rows equalled the method's (1-6: 7 objects
+    # in the 4 scenes, most rows; 4-8: 17 objects, the 2.5 cm cup's single-object row)
+    cfg.scene.min_objects = 6
+    cfg.scene.max_objects = 10
     # 2 frames per scene: the leaderboard re-simulates 50 rows per frame and end effector for
     # each of its 4 methods, which is most of the demo's time (4 frames: 9 min on 2 cores)
     cfg.frames.frames_per_scene = 2

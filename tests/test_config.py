@@ -52,10 +52,11 @@ def test_round_trip_through_files(tmp_path, suffix, preset):
 
 def test_partial_file_overrides_only_what_it_names(tmp_path):
     path = tmp_path / "small.toml"
-    path.write_text('preset = "demo"\nseed = 3\n[scene]\nmax_objects = 5\n')
+    path.write_text('preset = "demo"\nseed = 3\n[scene]\nmax_objects = 12\n')
     cfg = load_config(path)
     demo = get_preset("demo")
-    assert cfg.seed == 3 and cfg.scene.max_objects == 5
+    assert cfg.seed == 3 and cfg.scene.max_objects == 12
+    assert cfg.scene.min_objects == demo.scene.min_objects
     assert cfg.frames == demo.frames and cfg.scene.scale_range == demo.scene.scale_range
 
 
