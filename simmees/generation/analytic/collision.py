@@ -18,7 +18,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from simmees.assets import gripper_meshes as gm
 from simmees.assets.end_effectors import EndEffector
-from simmees.generation.analytic.candidates import suction_poses, tangent_basis
+from simmees.generation.analytic.candidates import suction_poses
 from simmees.generation.analytic.geometry import SceneGeometry
 
 log = logging.getLogger(__name__)
@@ -346,11 +346,17 @@ def check_suction_approach(
     The cup's lip is checked from ``margin`` (m) above the contact plane (the contact itself
     is the seal model's business) back to ``margin + clearance`` along the outward normal.
     """
-    if not end_effector.is_suction:
-        raise ValueError(f"{end_effector.name} is a parallel jaw; use check_gripper_collision")
-    P = suction_poses(points, normals)
+    P = _cup_poses(end_effector, points, normals)
     cset = suction_approach_set(end_effector, clearance, margin, primitive, tolerance)
     return collision_free(geometry, cset, {"body": P[:, :3, :]})
+
+
+def _cup_poses(end_effector: EndEffector, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """:func:`suction_poses` of a suction cup's candidates (x = −n, y / z the lip plane's
+    tangents); a parallel jaw is refused."""
+    if not end_effector.is_suction:
+        raise ValueError(f"{end_effector.name} is a parallel jaw; use check_gripper_collision")
+    return suction_poses(points, normals)
 
 
 def check_suction_approach_rays(
@@ -369,14 +375,10 @@ def check_suction_approach_rays(
     something thinner than the gap between two rays passes.
 
     ``points`` (N, 3) world m; ``normals`` (N, 3) outward (normalised here)."""
-    if not end_effector.is_suction:
-        raise ValueError(f"{end_effector.name} is a parallel jaw; use check_gripper_collision")
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    if not len(p):
+    P = _cup_poses(end_effector, points, normals)
+    if not len(P):
         return np.zeros(0, bool)
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    t1, t2 = tangent_basis(n)
+    p, n, t1, t2 = P[:, :3, 3], -P[:, :3, 0], P[:, :3, 1], P[:, :3, 2]
     a = np.linspace(0.0, 2 * np.pi, int(rays), endpoint=False)
     r = end_effector.spec.cup_radius
     ring = (np.cos(a)[None, :, None] * t1[:, None, :] + np.sin(a)[None, :, None] * t2[:, None, :])
