@@ -270,6 +270,93 @@ def test_predicted_jaw_rows_pass_the_cloud_check(tiny_dataset, tmp_path):
     assert len(passed["off"]) > len(passed["on"]) and not all(passed["off"])
 
 
+def _depth_of(geometry, cam: np.ndarray, size: int = 240, f: float = 400.0):
+    """(z-depth image (size, size) float32, K) of ``geometry`` seen from ``cam``
+    (T_world_camera), by one ray per pixel; 0 where a ray misses."""
+    K = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1.0]])
+    v, u = np.mgrid[0:size, 0:size]
+    rays = np.stack([(u.ravel() - K[0, 2]) / f, (v.ravel() - K[1, 2]) / f,
+                     np.ones(size * size)], 1)
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    t, _, _ = geometry.cast_rays_raw(np.broadcast_to(cam[:3, 3], rays.shape),
+                                     rays @ cam[:3, :3].T)
+    depth = np.where(np.isfinite(t), t * rays[:, 2], 0.0)
+    return depth.reshape(size, size).astype(np.float32), K
+
+
+def test_depth_seal_check_on_boxes_by_the_cup_geometry():
+    """A 12 x 12 x 10 cm box on the ground with a 4 x 4 cm column 30 cm tall against its +x
+    side, seen in one depth image from 1 m above: a cup centred on the box's top seals; its lip
+    over the box's edge, on the ground, or with its normal 30 degrees off the face it does not;
+    tilted 5 degrees toward the column (a seal on the flat top, but the lip ring's rays up the
+    normal hit the column's face, seen at a grazing angle) it does not; tilted away from it, it
+    does; the 2.5 cm cup does not fit the column's 4 cm top, the 1.5 cm cup does. The
+    analytic checks on the boxes' meshes give the same verdicts."""
+    import trimesh
+
+    from simmees.assets.end_effectors import get_end_effector
+    from simmees.generation.analytic.collision import check_suction_approach_rays
+    from simmees.generation.analytic.geometry import SceneGeometry
+    from simmees.generation.analytic.seal import SpiderWebSeal
+    from simmees.learning.seal_check import DepthSealCheck
+
+    big = trimesh.creation.box((0.12, 0.12, 0.10))
+    big.apply_translation([0, 0, 0.05])
+    column = trimesh.creation.box((0.04, 0.04, 0.30))
+    column.apply_translation([0.08, 0, 0.15])
+    geo = SceneGeometry([big, column])
+    cam = _down_camera()
+    depth, K = _depth_of(geo, cam)
+    a, b = np.radians(30), np.radians(5)
+    up, tilt = [0, 0, 1.0], [np.sin(a), 0, np.cos(a)]
+    toward, away = [np.sin(b), 0, np.cos(b)], [-np.sin(b), 0, np.cos(b)]
+    cases = {  # cup: (contacts (world), outward normals, target instances, expected)
+        "suction_15mm": ([[-0.02, 0, 0.1], [-0.05, 0.02, 0.1], [-0.2, 0.15, 0], [-0.02, 0, 0.1],
+                          [0.04, 0, 0.1], [-0.03, 0.03, 0.1], [0.08, 0, 0.3]],
+                         [up, up, up, tilt, toward, away, up], [1, 1, 0, 1, 1, 1, 2],
+                         [True, False, False, False, False, True, True]),
+        "suction_25mm": ([[-0.02, 0, 0.1], [0.08, 0, 0.3]], [up, up], [1, 2], [True, False]),
+    }
+    Tcw = np.linalg.inv(cam)
+    for name, (p, n, target, want) in cases.items():
+        ee = get_end_effector(name)
+        p, n = np.asarray(p, float), np.asarray(n, float)
+        truth = check_suction_approach_rays(geo, ee, p, n)
+        truth &= SpiderWebSeal(ee).diagnose(geo, p, n, np.asarray(target)).ok
+        assert truth.tolist() == want, name
+        check = DepthSealCheck(name, depth, K, cam)
+        got = check.check(p @ Tcw[:3, :3].T + Tcw[:3, 3], n @ Tcw[:3, :3].T)
+        assert got.tolist() == want, name
+    with pytest.raises(ValueError, match="parallel jaw"):
+        DepthSealCheck("fetch", depth, K, cam)
+
+
+def test_predicted_cup_rows_pass_the_depth_seal_check(tiny_dataset, tmp_path):
+    """``predict`` (default ``cloud_check``): every cup row passes :class:`DepthSealCheck` on
+    its frame's depth image; with ``cloud_check=False`` the best-scored points are written
+    unchecked (some of them fail it)."""
+    from simmees.datasets import SimMEESFrames
+    from simmees.learning.seal_check import DepthSealCheck
+
+    cfg = TrainConfig(end_effector="suction_25mm", points=256, batch=2, epochs=1, width=8,
+                      workers=0, device="cpu")
+    path = train(tiny_dataset, tmp_path / "cup", cfg)
+    for name, on in (("on", True), ("off", False)):
+        predict([path], tiny_dataset, tmp_path / name, split="train", device="cpu",
+                per_frame=10, cloud_check=on)
+    frames = SimMEESFrames(tiny_dataset, "train", keys=("depth", "K", "cam_pose"))
+    passed = {"on": [], "off": []}
+    for name in passed:
+        files = list_submission(tmp_path / name)["suction_25mm"]
+        for i in range(len(frames)):
+            fr = frames[i]
+            rows = np.load(files[frames.locate(i)])
+            check = DepthSealCheck("suction_25mm", fr["depth"], fr["K"], fr["cam_pose"])
+            passed[name] += check.check(rows[:, 4:7], rows[:, 1:4]).tolist()
+    assert passed["on"] and all(passed["on"])
+    assert len(passed["off"]) > len(passed["on"]) and not all(passed["off"])
+
+
 def test_selection_calibrated_on_verdicts_prefers_what_succeeds(tmp_path):
     """Platt scaling on verdicts: fetch rows scored ~0.05 that succeed 4 in 5 times and cup rows
     scored ~0.5 that succeed 1 in 5: the raw top score picks the cup on every frame, the

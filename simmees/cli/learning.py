@@ -86,8 +86,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="grasps written per frame and end effector (default 50)")
     p.add_argument("--device", default="auto", help="auto (cuda when there is one), cpu, cuda")
     p.add_argument("--no-cloud-check", action="store_true",
-                   help="parallel jaws: write each point's most likely grasp without checking it "
-                        "against the frame's cloud (default: checked, CloudGraspCheck)")
+                   help="write each point's most likely grasp or suction contact without "
+                        "checking it against what the frame shows (default: parallel jaws "
+                        "checked against its cloud, CloudGraspCheck; cups' approach and seal "
+                        "against its depth image, DepthSealCheck)")
     p.add_argument("--calibration", help="calibration.json of `simmees select`: the per-frame "
                    "choice compares calibrated top scores")
     p.set_defaults(func=_cmd_predict)

@@ -12,7 +12,12 @@ calibrated alike for every end effector), the object points (world z above
 
 - suction: contact = the point, direction = its outward normal: features version 2 the PCA
   normal over the cup's lip radius (the seal needs that patch flat), version 1 the cloud's
-  normal (both face the camera, as the visible surface's outward normals do);
+  normal (both face the camera, as the visible surface's outward normals do). With
+  ``cloud_check`` (default) a contact must also pass
+  :class:`~simmees.learning.seal_check.DepthSealCheck` on the frame's depth image (the dataset's
+  approach and spider-web seal checks, cast on the seen surface); points are looked at in
+  descending score, at most ``POINTS_PER_ROW`` × ``per_frame`` of them, and one that fails gives
+  no row;
 - parallel jaws: approach x = −the PCA normal over 1.5 cm (version 2: the stored candidates
   approach along −the Darboux normal of that radius) or the predicted view direction (version
   1), closing axis y = the predicted
@@ -44,12 +49,14 @@ import torch
 from scipy.spatial import cKDTree
 
 from simmees._io import write_json_atomic
+from simmees.config import config_from_manifest
 from simmees.datasets import CUPS, collate
 from simmees.datasets.dense import FINGER_DEPTH, MAX_WIDTH, view_directions
 from simmees.eval.submission import row_width, write_frame
 from simmees.learning.cloud_check import GROUND_Z, CloudGraspCheck
 from simmees.learning.features import PCA_NORMAL_COLUMNS, RADII, local_shape_features
 from simmees.learning.models import point_features
+from simmees.learning.seal_check import DepthSealCheck
 from simmees.learning.train import load_checkpoint, make_dataset, resolve_device
 
 __all__ = ["GROUND_Z", "nms_order", "decode_grasps", "predict"]
@@ -104,7 +111,8 @@ def decode_grasps(points: np.ndarray, view: np.ndarray, rotation: np.ndarray,
 
 def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
           device: torch.device, per_frame: int, nms: float, seed: int = 0,
-          normal_radius: float = 0.015, check: CloudGraspCheck | None = None) -> np.ndarray:
+          normal_radius: float = 0.015,
+          check: CloudGraspCheck | DepthSealCheck | None = None) -> np.ndarray:
     pts, nrm = sample["points"].astype(np.float64), sample["normals"].astype(np.float64)
     version = int(ckpt.get("features", 1))
     if version == 2:
@@ -129,7 +137,10 @@ def _rows(name: str, model: Any, ckpt: dict[str, Any], sample: dict[str, Any],
     cam = sample["cam_pose"].astype(np.float64)
     off = np.flatnonzero(pts @ cam[2, :3] + cam[2, 3] > GROUND_Z)
     if name in CUPS:
-        keep = off[nms_order(pts[off], score[off], nms, per_frame)]
+        if isinstance(check, DepthSealCheck):
+            keep = _sealed_contacts(pts, nrm, score, off, check, per_frame, nms)
+        else:
+            keep = off[nms_order(pts[off], score[off], nms, per_frame)]
         return np.column_stack([score[keep], nrm[keep], pts[keep], np.zeros(len(keep))])
     d = ckpt["dense"]
     from simmees.assets.end_effectors import get_end_effector  # trimesh: only when predicting
@@ -158,33 +169,49 @@ DEPTHS_TRIED = 2
 POINTS_PER_ROW = 20
 
 
-def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.ndarray,
-                    score: np.ndarray, off: np.ndarray, d: dict[str, Any], name: str,
-                    version: int, check: CloudGraspCheck, per_frame: int, nms: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Parallel jaws: (point indices (n,), poses (n, 4, 4), depths (n,)) of the best-scored
-    object points whose grasp passes ``check``, greedy ``nms`` apart, at most ``per_frame``.
+def _first_passing(order: np.ndarray, pts: np.ndarray, score: np.ndarray, nms: float,
+                   per_frame: int, place: Any) -> tuple[np.ndarray, list[Any]]:
+    """(point indices (n,), their payloads) of the first points of ``order`` (by descending
+    score) that ``place`` accepts, greedy ``nms`` apart, at most ``per_frame``.
 
-    Per point the candidates are its ``ROTATIONS_TRIED`` most likely rotation classes, each at
-    its most likely depth class and the next shallower one (a grasp that hits the object deep may
-    fit shallower), in that order; the point takes the first that passes. Points are looked at in
-    descending score, at most ``POINTS_PER_ROW`` × ``per_frame`` of them, in chunks: a chunk's
-    points within ``nms`` of a better one of the chunk or of a kept row are not tried."""
-    order = off[np.argsort(-score[off], kind="stable")][:max(1, POINTS_PER_ROW * per_frame)]
+    ``place(idx)`` -> ((len(idx),) bool accepted, per-point payloads). Points are tried in
+    chunks: a chunk's points within ``nms`` of a better one of the chunk or of a kept row are
+    not tried (a point beside a better-scored one would be suppressed if that one passes), so
+    every point accepted is a row."""
     keep: list[int] = []
-    chosen: list[tuple[np.ndarray, float]] = []     # (pose, depth) of each kept point
+    payload: list[Any] = []
     chunk = 64
     for start in range(0, len(order), chunk):
         idx = order[start:start + chunk]
         if keep:   # points inside a kept row's suppression radius are not tried
             far = cKDTree(pts[keep]).query(pts[idx], distance_upper_bound=nms)[0] > nms
             idx = idx[far]
-        # the chunk's own suppression: only points apart from each other are tried (a point
-        # beside a better-scored one would be suppressed if that one passes), so every point
-        # that passes below is a row
         idx = idx[np.sort(nms_order(pts[idx], score[idx], nms, len(idx)))]
         if not len(idx):
             continue
+        placed, items = place(idx)
+        for j in np.flatnonzero(placed)[:per_frame - len(keep)]:   # in descending score
+            keep.append(int(idx[j]))
+            payload.append(items[j])
+        if len(keep) == per_frame:
+            break
+    return np.asarray(keep, np.int64), payload
+
+
+def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.ndarray,
+                    score: np.ndarray, off: np.ndarray, d: dict[str, Any], name: str,
+                    version: int, check: CloudGraspCheck, per_frame: int, nms: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Parallel jaws: (point indices (n,), poses (n, 4, 4), depths (n,)) of the best-scored
+    object points whose grasp passes ``check``, greedy ``nms`` apart, at most ``per_frame``
+    (:func:`_first_passing`; at most ``POINTS_PER_ROW`` × ``per_frame`` points looked at).
+
+    Per point the candidates are its ``ROTATIONS_TRIED`` most likely rotation classes, each at
+    its most likely depth class and the next shallower one (a grasp that hits the object deep may
+    fit shallower), in that order; the point takes the first that passes."""
+    order = off[np.argsort(-score[off], kind="stable")][:max(1, POINTS_PER_ROW * per_frame)]
+
+    def place(idx: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, float]]]:
         with torch.no_grad():
             cls = model.classify(feats[idx])
         rot = cls["rotation"].argsort(-1, descending=True).cpu().numpy()[:, :ROTATIONS_TRIED]
@@ -205,15 +232,36 @@ def _checked_grasps(model: Any, feats: torch.Tensor, pts: np.ndarray, nrm: np.nd
                 ok = check.check(P, MAX_WIDTH[name], depth)
                 hit = pending[ok]
                 placed[hit], poses[hit], depths[hit] = True, P[ok], depth[ok]
-        for j in np.flatnonzero(placed)[:per_frame - len(keep)]:   # in descending score
-            keep.append(int(idx[j]))
-            chosen.append((poses[j], float(depths[j])))
-        if len(keep) == per_frame:
-            break
-    if not keep:
+        return placed, [(poses[j], float(depths[j])) for j in range(len(idx))]
+
+    keep, chosen = _first_passing(order, pts, score, nms, per_frame, place)
+    if not len(keep):
         return np.zeros(0, np.int64), np.zeros((0, 4, 4)), np.zeros(0)
-    return (np.asarray(keep, np.int64), np.stack([p for p, _ in chosen]),
-            np.asarray([dd for _, dd in chosen]))
+    return keep, np.stack([p for p, _ in chosen]), np.asarray([dd for _, dd in chosen])
+
+
+def _sealed_contacts(pts: np.ndarray, nrm: np.ndarray, score: np.ndarray, off: np.ndarray,
+                     check: DepthSealCheck, per_frame: int, nms: float) -> np.ndarray:
+    """Suction: indices (n,) of the best-scored object points whose contact (the point, its
+    normal) passes ``check``, greedy ``nms`` apart, at most ``per_frame``
+    (:func:`_first_passing`; at most ``POINTS_PER_ROW`` × ``per_frame`` points looked at)."""
+    order = off[np.argsort(-score[off], kind="stable")][:max(1, POINTS_PER_ROW * per_frame)]
+    keep, _ = _first_passing(order, pts, score, nms, per_frame,
+                             lambda idx: (check.check(pts[idx], nrm[idx]), [None] * len(idx)))
+    return keep
+
+
+class _DepthFrames:
+    """The depth image, intrinsics and camera pose of a split's frames by (scene, frame)."""
+
+    def __init__(self, data: str | Path, split: str) -> None:
+        from simmees.datasets import SimMEESFrames
+
+        self.frames = SimMEESFrames(data, split, keys=("depth", "K", "cam_pose"))
+        self.index = {self.frames.locate(j): j for j in range(len(self.frames))}
+
+    def __getitem__(self, key: tuple[int, int]) -> dict[str, Any]:
+        return self.frames[self.index[key]]
 
 
 def normal_radius(name: str, config: dict[str, Any]) -> float:
@@ -238,9 +286,11 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
     returns ``{"frames": {ee: n}, "selection": {...}}``. ``points`` per cloud: default the
     checkpoint's training ``points`` (the local-shape features depend on the density).
     ``cloud_check``: parallel-jaw grasps only where they pass :class:`CloudGraspCheck` on the
-    frame's cloud (``CHECK_POINTS`` points of the same crop); False: each point's most likely
-    grasp, unchecked. ``calibration`` (:func:`simmees.learning.selection.fit_calibration`):
-    the choice compares the end effectors' calibrated top scores instead of the raw ones."""
+    frame's cloud (``CHECK_POINTS`` points of the same crop), suction contacts only where they
+    pass :class:`DepthSealCheck` on its depth image (the dataset's seal settings); False: each
+    point's most likely grasp or contact, unchecked. ``calibration``
+    (:func:`simmees.learning.selection.fit_calibration`): the choice compares the end
+    effectors' calibrated top scores instead of the raw ones."""
     from simmees.learning.selection import calibrated
 
     out = Path(out)
@@ -254,19 +304,27 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
         ds = make_dataset(data, name, split, n_pts, seed=0)
         ds.dense_labels = None  # labels are not read when predicting
         radius = normal_radius(name, ds.config)
-        dense = None
+        dense = images = None
         if cloud_check and name not in CUPS:
             dense = make_dataset(data, name, split, CHECK_POINTS, seed=0)
             # the check needs positions only: no labels, normals or colours computed or read
             dense.dense_labels, dense.normals, dense.colors = None, False, False
+        elif cloud_check and len(ds):   # (an empty split has already been warned about)
+            images = _DepthFrames(data, split)
+            seal = config_from_manifest(ds.config).seal
         for i in range(len(ds)):
             m = ds.meta(i)
             try:
-                check = None
+                check: CloudGraspCheck | DepthSealCheck | None = None
                 if dense is not None:
                     seen = dense[i]
                     check = CloudGraspCheck(name, seen["points"], seen["cam_pose"])
-                rows = _rows(name, model, ckpt, ds[i], dev, per_frame, nms, seed=i,
+                sample = ds[i]
+                if images is not None:
+                    frame = images[(m["scene_id"], m["frame_id"])]
+                    check = DepthSealCheck(name, frame["depth"], frame["K"], frame["cam_pose"],
+                                           seal=seal, around=sample["points"])
+                rows = _rows(name, model, ckpt, sample, dev, per_frame, nms, seed=i,
                              normal_radius=radius, check=check)
             except ValueError as exc:  # no point left in the crop: an empty frame
                 log.warning("%s: %s", name, exc)
