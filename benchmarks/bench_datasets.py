@@ -9,6 +9,13 @@ first. The dataset is as a user gets it: the default workspace crop and dense la
 samples/s and >= 25 % of the raw read rate with the datasets opened once (issue 7's target,
 >= 50 % of the raw read that opens each dataset by path, is printed too).
 
+``--epochs`` measures instead what a training run meets on a real dataset: whole shuffled
+epochs over the split with 2 workers (start-up included), fresh workers every epoch (the
+DataLoader default, and ``simmees train``'s) and persistent ones. The repeated-sample figures
+above revisit a few frames whose per-scene tables every worker has cached; an epoch visits each
+frame once, so those tables (file opens, label arrays, crop and dense-label tables) are built
+again in each fresh worker.
+
 The raw read is measured two ways on the same samples: as the issue defined it (h5py opens each
 dataset by path for every read, as a naive reader does; the opens cost about ten times the
 bytes) and with the datasets opened once per file (the bytes alone: decompression and copies).
@@ -106,6 +113,19 @@ def loader_rate(ds: SimGraspDataset, n: int, workers: int, batch: int) -> tuple[
     return rate, 1e3 * cpu / (count + first)
 
 
+def epoch_rates(ds: SimGraspDataset, epochs: int, batch: int) -> None:
+    """Print samples/s of ``epochs`` shuffled epochs with 2 workers, fresh and persistent."""
+    for persistent in (False, True):
+        loader = DataLoader(ds, batch_size=batch, shuffle=True, collate_fn=collate,
+                            num_workers=2, persistent_workers=persistent,
+                            generator=torch.Generator().manual_seed(0))
+        for e in range(epochs):
+            t0 = time.perf_counter()
+            n = sum(len(b["meta"]) for b in loader)
+            print(f"  epoch {e} ({'persistent' if persistent else 'fresh'} workers): {n} samples, "
+                  f"{n / (time.perf_counter() - t0):8.1f} samples/s (start-up included)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", help="dataset folder (default: generate a demo one)")
@@ -113,6 +133,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=20000)
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--plain", action="store_true", help="crop=None, dense_labels=None")
+    ap.add_argument("--epochs", type=int, default=0,
+                    help="instead: time this many whole shuffled epochs over the split")
     args = ap.parse_args()
     root = args.root
     if root is None:
@@ -128,6 +150,11 @@ def main() -> None:
     h, w = s["point_pixel"].max(axis=0) + 1
     print(f"{ds!r}\n  cores: {os.cpu_count()}, torch threads {torch.get_num_threads()}, "
           f"image >= {w}x{h}, {len(s['grasp_poses'])} grasps in sample 0")
+    if args.epochs:
+        load0 = os.getloadavg()
+        epoch_rates(ds, args.epochs, args.batch)
+        print(f"  load average (1 min) {load0[0]:.2f} before, {os.getloadavg()[0]:.2f} after")
+        return
     idx = torch.randint(len(ds), (args.samples,), generator=torch.Generator().manual_seed(1))
     indices = idx.tolist()
     load0 = os.getloadavg()
