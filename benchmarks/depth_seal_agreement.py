@@ -20,25 +20,28 @@ import time
 import h5py
 import numpy as np
 
+from simmees.config import config_from_manifest
 from simmees.datasets import CUPS, SimMEESFrames
 from simmees.datasets.format import scene_filename
 from simmees.learning.seal_check import DepthSealCheck
+from simmees.pinhole import project, rigid_inverse
 
 
 def seen_candidates(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, K: np.ndarray,
                     cam_pose: np.ndarray, tol: float = 0.003
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(mask (N,), camera-frame points, normals) of world candidates on the seen surface."""
-    T = np.linalg.inv(np.asarray(cam_pose, np.float64))
+    T = rigid_inverse(cam_pose)
     p = points @ T[:3, :3].T + T[:3, 3]
     n = normals @ T[:3, :3].T
-    z = np.maximum(p[:, 2], 1e-9)
-    u = np.round(K[0, 0] * p[:, 0] / z + K[0, 2]).astype(int)
-    v = np.round(K[1, 1] * p[:, 1] / z + K[1, 2]).astype(int)
+    uv, z = project(points, K, cam_pose)
     h, w = depth.shape
-    inside = (p[:, 2] > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    inside = (z > 0) & np.all(np.isfinite(uv), axis=1)
+    u = np.round(np.where(inside, uv[:, 0], -1)).astype(int)
+    v = np.round(np.where(inside, uv[:, 1], -1)).astype(int)
+    inside &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
     seen = np.zeros(len(p), bool)
-    seen[inside] = np.abs(depth[v[inside], u[inside]] - p[inside, 2]) < tol
+    seen[inside] = np.abs(depth[v[inside], u[inside]] - z[inside]) < tol
     seen &= np.einsum("ij,ij->i", n, p) < 0
     return seen, p, n
 
@@ -52,6 +55,7 @@ def main() -> None:
     args = ap.parse_args()
     frames = SimMEESFrames(args.data, args.split, keys=("depth", "K", "cam_pose"))
     cups = [c for c in CUPS if c in frames.available_end_effectors]
+    made_with = config_from_manifest(frames.config)   # the dataset's own seal and approach
     tally = {c: np.zeros(6, np.int64) for c in cups}   # seen, mesh, depth, both, label, depth∧label
     seconds = {c: 0.0 for c in cups}
     files: dict[int, h5py.File] = {}
@@ -70,7 +74,8 @@ def main() -> None:
             label = (f[f"{base}/label"][()] == 1)[seen]
             t0 = time.perf_counter()
             check = DepthSealCheck(cup, fr["depth"], fr["K"], fr["cam_pose"],
-                                   max_jump=args.max_jump)
+                                   seal=made_with.seal, max_jump=args.max_jump,
+                                   tolerance=made_with.collision.tolerance)
             ok = check.check(p[seen], n[seen])
             seconds[cup] += time.perf_counter() - t0
             tally[cup] += [seen.sum(), mesh.sum(), ok.sum(), (ok & mesh).sum(), label.sum(),

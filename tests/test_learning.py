@@ -273,10 +273,11 @@ def test_predicted_jaw_rows_pass_the_cloud_check(tiny_dataset, tmp_path):
 def _depth_of(geometry, cam: np.ndarray, size: int = 240, f: float = 400.0):
     """(z-depth image (size, size) float32, K) of ``geometry`` seen from ``cam``
     (T_world_camera), by one ray per pixel; 0 where a ray misses."""
+    from simmees.pinhole import pixel_rays
+
     K = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1.0]])
     v, u = np.mgrid[0:size, 0:size]
-    rays = np.stack([(u.ravel() - K[0, 2]) / f, (v.ravel() - K[1, 2]) / f,
-                     np.ones(size * size)], 1)
+    rays = pixel_rays(K, v.ravel(), u.ravel())
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
     t, _, _ = geometry.cast_rays_raw(np.broadcast_to(cam[:3, 3], rays.shape),
                                      rays @ cam[:3, :3].T)
@@ -284,18 +285,21 @@ def _depth_of(geometry, cam: np.ndarray, size: int = 240, f: float = 400.0):
     return depth.reshape(size, size).astype(np.float32), K
 
 
-def test_depth_seal_check_on_boxes_by_the_cup_geometry():
+@pytest.mark.parametrize("approach", ["swept", "ring_rays"])
+def test_depth_seal_check_on_boxes_by_the_cup_geometry(approach):
     """A 12 x 12 x 10 cm box on the ground with a 4 x 4 cm column 30 cm tall against its +x
     side, seen in one depth image from 1 m above: a cup centred on the box's top seals; its lip
     over the box's edge, on the ground, or with its normal 30 degrees off the face it does not;
     tilted 5 degrees toward the column (a seal on the flat top, but the lip ring's rays up the
     normal hit the column's face, seen at a grazing angle) it does not; tilted away from it, it
     does; the 2.5 cm cup does not fit the column's 4 cm top, the 1.5 cm cup does. The
-    analytic checks on the boxes' meshes give the same verdicts."""
+    analytic checks on the boxes' meshes give the same verdicts, with either approach check
+    (``SealConfig.approach_check``: the depth check runs the one it is given)."""
     import trimesh
 
     from simmees.assets.end_effectors import get_end_effector
-    from simmees.generation.analytic.collision import check_suction_approach_rays
+    from simmees.config import SealConfig
+    from simmees.generation.analytic.collision import check_cup_approach
     from simmees.generation.analytic.geometry import SceneGeometry
     from simmees.generation.analytic.seal import SpiderWebSeal
     from simmees.learning.seal_check import DepthSealCheck
@@ -317,14 +321,15 @@ def test_depth_seal_check_on_boxes_by_the_cup_geometry():
                          [True, False, False, False, False, True, True]),
         "suction_25mm": ([[-0.02, 0, 0.1], [0.08, 0, 0.3]], [up, up], [1, 2], [True, False]),
     }
+    seal = SealConfig(approach_check=approach)
     Tcw = np.linalg.inv(cam)
     for name, (p, n, target, want) in cases.items():
         ee = get_end_effector(name)
         p, n = np.asarray(p, float), np.asarray(n, float)
-        truth = check_suction_approach_rays(geo, ee, p, n)
+        truth = check_cup_approach(geo, ee, p, n, seal)
         truth &= SpiderWebSeal(ee).diagnose(geo, p, n, np.asarray(target)).ok
         assert truth.tolist() == want, name
-        check = DepthSealCheck(name, depth, K, cam)
+        check = DepthSealCheck(name, depth, K, cam, seal=seal)
         got = check.check(p @ Tcw[:3, :3].T + Tcw[:3, 3], n @ Tcw[:3, :3].T)
         assert got.tolist() == want, name
     with pytest.raises(ValueError, match="parallel jaw"):

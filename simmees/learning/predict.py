@@ -311,7 +311,7 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
             dense.dense_labels, dense.normals, dense.colors = None, False, False
         elif cloud_check and len(ds):   # (an empty split has already been warned about)
             images = _DepthFrames(data, split)
-            seal = config_from_manifest(ds.config).seal
+            made_with = config_from_manifest(ds.config)
         for i in range(len(ds)):
             m = ds.meta(i)
             try:
@@ -323,7 +323,8 @@ def predict(checkpoints: list[str | Path], data: str | Path, out: str | Path,
                 if images is not None:
                     frame = images[(m["scene_id"], m["frame_id"])]
                     check = DepthSealCheck(name, frame["depth"], frame["K"], frame["cam_pose"],
-                                           seal=seal, around=sample["points"])
+                                           seal=made_with.seal, around=sample["points"],
+                                           tolerance=made_with.collision.tolerance)
                 rows = _rows(name, model, ckpt, sample, dev, per_frame, nms, seed=i,
                              normal_radius=radius, check=check)
             except ValueError as exc:  # no point left in the crop: an empty frame

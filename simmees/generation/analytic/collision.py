@@ -18,6 +18,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from simmees.assets import gripper_meshes as gm
 from simmees.assets.end_effectors import EndEffector
+from simmees.config import SealConfig
 from simmees.generation.analytic.candidates import suction_poses
 from simmees.generation.analytic.geometry import SceneGeometry
 
@@ -33,6 +34,7 @@ __all__ = [
     "closing_region_counts",
     "check_suction_approach",
     "check_suction_approach_rays",
+    "check_cup_approach",
 ]
 
 
@@ -386,3 +388,26 @@ def check_suction_approach_rays(
     dirs = np.broadcast_to(n[:, None, :], origins.shape)
     dist, _, _ = geometry.cast_rays_raw(origins.reshape(-1, 3), dirs.reshape(-1, 3))
     return ~(dist.reshape(len(p), -1) <= clearance).any(axis=1)
+
+
+def check_cup_approach(
+    geometry: SceneGeometry,
+    end_effector: EndEffector,
+    points: np.ndarray,
+    normals: np.ndarray,
+    seal: SealConfig,
+    tolerance: float = 5e-4,
+) -> np.ndarray:
+    """(N,) bool: the cup's approach check that ``seal.approach_check`` names — ``"swept"``
+    (:func:`check_suction_approach`, with the collision ``tolerance``) or ``"ring_rays"``
+    (:func:`check_suction_approach_rays`, ``seal.vertices_per_ring`` rays) — over
+    ``seal.approach_clearance``. The one dispatch the labels, the judge and the predictors'
+    depth check share."""
+    if seal.approach_check == "ring_rays":
+        return check_suction_approach_rays(geometry, end_effector, points, normals,
+                                           seal.approach_clearance, rays=seal.vertices_per_ring)
+    if seal.approach_check != "swept":
+        raise ValueError(f"unknown approach check {seal.approach_check!r}; valid: swept, "
+                         "ring_rays")
+    return check_suction_approach(geometry, end_effector, points, normals,
+                                  seal.approach_clearance, tolerance=tolerance)

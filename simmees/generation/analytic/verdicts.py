@@ -29,9 +29,8 @@ from simmees.generation.analytic.candidates import (
 )
 from simmees.generation.analytic.collision import (
     check_closing_region,
+    check_cup_approach,
     check_gripper_collision,
-    check_suction_approach,
-    check_suction_approach_rays,
 )
 from simmees.generation.analytic.geometry import SceneGeometry
 from simmees.generation.analytic.seal import DexNetSeal, SpiderWebSeal
@@ -129,13 +128,8 @@ def _verdicts_chunk(
         return out
 
     if ee.is_suction:
-        if sc.approach_check == "ring_rays":
-            stages["approach"] = _i8(timed("approach", lambda: check_suction_approach_rays(
-                geometry, ee, points, normals, sc.approach_clearance,
-                rays=sc.vertices_per_ring)))
-        else:
-            stages["approach"] = _i8(timed("approach", lambda: check_suction_approach(
-                geometry, ee, points, normals, sc.approach_clearance, tolerance=col.tolerance)))
+        stages["approach"] = _i8(timed("approach", lambda: check_cup_approach(
+            geometry, ee, points, normals, sc, tolerance=col.tolerance)))
         diag = timed("seal", lambda: SpiderWebSeal.from_config(ee, sc).diagnose(
             geometry, points, normals, targets))
         stages["seal"] = _i8(diag.ok)
